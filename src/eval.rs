@@ -62,19 +62,30 @@ pub fn run_config_beside(policy: &Path) -> Option<std::path::PathBuf> {
     std::iter::once(dir.join("config.toml")).chain(dir.parent().map(|up| up.join("config.toml"))).find(|p| p.is_file())
 }
 
-/// The simulation settings `policy` was trained under: those of `explicit` (a run config) if
-/// given, else of the run config beside the policy, else the built-in defaults. Action scaling
-/// (`sim.arm_speed`, `sim.ema_alpha`) differs between runs, and a policy run under another one
-/// moves its arm at the wrong speed. Returns the config file used, if any.
+/// The run config `policy` was trained under: `explicit` if given, else the one beside the policy
+/// (`run_config_beside`), else none. Returns it with the file it came from.
+pub fn trained_run_config(
+    policy: &Path,
+    explicit: Option<&Path>,
+) -> anyhow::Result<Option<(crate::run_config::RunConfig, std::path::PathBuf)>> {
+    match explicit.map(Path::to_path_buf).or_else(|| run_config_beside(policy)) {
+        Some(p) => Ok(Some((crate::run_config::RunConfig::load(&p)?, p))),
+        None => Ok(None),
+    }
+}
+
+/// The simulation settings `policy` was trained under: those of `trained_run_config`, else the
+/// built-in defaults. Action scaling (`sim.arm_speed`, `sim.ema_alpha`) differs between runs, and a
+/// policy run under another one moves its arm at the wrong speed. Returns the config file used, if
+/// any.
 pub fn trained_sim_config(
     policy: &Path,
     explicit: Option<&Path>,
 ) -> anyhow::Result<(promptpick_actors::sim::SimConfig, Option<std::path::PathBuf>)> {
-    let path = explicit.map(Path::to_path_buf).or_else(|| run_config_beside(policy));
-    match path {
-        Some(p) => Ok((crate::run_config::RunConfig::load(&p)?.sim, Some(p))),
-        None => Ok((promptpick_actors::sim::SimConfig::default(), None)),
-    }
+    Ok(match trained_run_config(policy, explicit)? {
+        Some((run, path)) => (run.sim, Some(path)),
+        None => (promptpick_actors::sim::SimConfig::default(), None),
+    })
 }
 
 pub fn load_policy(path: &Path) -> anyhow::Result<LoadedPolicy> {

@@ -100,6 +100,8 @@ pub fn distill_actor_config(
         beta_end: s.dagger.beta_end,
         beta_warmup_updates: s.dagger.beta_warmup_updates,
         send_ground_truth: s.send_ground_truth,
+        chunks_per_version: s.chunks_per_version,
+        version_wait_s: s.version_wait_s,
         segmenter: Default::default(),
         transport,
         torch_threads: run.cluster.actor_torch_threads,

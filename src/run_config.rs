@@ -232,6 +232,20 @@ impl RunConfig {
         self.camera.validate().map_err(|e| anyhow::anyhow!("camera: {e}"))?;
         if self.stage == Stage::Student {
             self.student.validate(self.camera.cloud_points)?;
+            let per_version = self.student.chunks_per_version as usize * c.envs_per_actor * c.rollout_steps;
+            // A throttle that holds back more than an update needs would make every update wait out
+            // `version_wait_s` (an actor of another machine can still join and add its share).
+            anyhow::ensure!(
+                self.student.chunks_per_version == 0
+                    || per_version * self.actor_count() >= self.student.steps_per_update,
+                "student.chunks_per_version ({}) × cluster.actors ({}) × envs_per_actor ({}) × rollout_steps ({}) is \
+                 below student.steps_per_update ({}): every update would wait for data the actors hold back",
+                self.student.chunks_per_version,
+                self.actor_count(),
+                c.envs_per_actor,
+                c.rollout_steps,
+                self.student.steps_per_update
+            );
         }
         let d = &self.ppo.demos;
         if d.enabled() {

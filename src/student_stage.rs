@@ -33,6 +33,12 @@ pub struct StudentStageConfig {
     pub max_updates: u64,
     /// Send the renderer's instance ids with each frame (needed by the `synthetic` segmenter).
     pub send_ground_truth: bool,
+    /// Chunks each actor publishes per student version before it waits for the next (0: never
+    /// waits). With `actors × chunks_per_version × envs_per_actor × rollout_steps ≈
+    /// steps_per_update` collection and update take turns instead of competing for the cores.
+    pub chunks_per_version: u32,
+    /// The longest such wait (s); then the actor collects on with the version it has.
+    pub version_wait_s: f64,
 }
 
 impl Default for StudentStageConfig {
@@ -44,6 +50,8 @@ impl Default for StudentStageConfig {
             steps_per_update: 2048,
             max_updates: 200,
             send_ground_truth: true,
+            chunks_per_version: 0,
+            version_wait_s: 30.0,
         }
     }
 }
@@ -61,6 +69,11 @@ impl StudentStageConfig {
             self.net.num_points
         );
         anyhow::ensure!(self.steps_per_update > 0, "student.steps_per_update must be at least 1");
+        anyhow::ensure!(
+            self.version_wait_s.is_finite() && self.version_wait_s >= 0.0,
+            "student.version_wait_s must be a non-negative number of seconds, got {}",
+            self.version_wait_s
+        );
         self.net.validate().map_err(|e| anyhow::anyhow!("student.net: {e}"))?;
         self.dagger.validate().map_err(|e| anyhow::anyhow!("student.dagger: {e}"))?;
         Ok(())

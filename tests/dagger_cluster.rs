@@ -83,6 +83,8 @@ async fn student_learner_and_actors_run_dagger_over_zenoh() -> TestResult {
             beta_end: 0.0,
             beta_warmup_updates: 2,
             send_ground_truth: true,
+            chunks_per_version: 0,
+            version_wait_s: 30.0,
             segmenter: ClientConfig::default(),
             transport: transport.clone(),
             torch_threads: 1,

@@ -166,3 +166,59 @@ async fn a_distill_chunk_carries_labels_masks_and_the_beta_mixture() -> TestResu
     lo.stop().await;
     Ok(())
 }
+
+/// A segmentation service that stops answering costs the actor masks, not its life: with the
+/// service stopped, a chunk still completes with every frame counted as a failed mask and no target
+/// flags; only `MAX_LOST_IN_A_ROW` failed requests in a row end the collection with an error.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_segmenter_that_stops_answering_costs_masks_until_too_many_fail_in_a_row() -> TestResult {
+    use promptpick_actors::actor::distill_collect::{
+        ActingStudent, DistillHeader, MAX_LOST_IN_A_ROW, collect_distill_chunk,
+    };
+    use promptpick_actors::actor::policy::ActingPolicy;
+    use promptpick_common::models::{ActorCritic, MemoryKind, ModelConfig, StudentConfig, StudentPolicy};
+
+    let run = "distill-lost-masks";
+    let config = ServiceConfig { run: run.into(), ..ServiceConfig::default() };
+    let backend = make_backend(&config)?;
+    let lo = bounded("starting the service", Loopback::start(config, backend)).await??;
+    let session = bounded("opening a client session", lo.client_session()).await??;
+    // No retries, so each failed request costs one step; a timeout loose enough for a loaded machine
+    // (a stopped service answers "no reply" at once, so the failing steps do not wait it out).
+    let quick = ClientConfig { timeout_ms: 3_000, retries: 0, ..ClientConfig::default() };
+    let client = Arc::new(SegmenterClient::new(session, &RunId::new(run)?, quick));
+    bounded("waiting for the service", client.wait_present(Duration::from_secs(10))).await??;
+
+    let (envs, steps) = (2usize, 4usize);
+    let camera = CameraConfig { cloud_points: 64, ..CameraConfig::default() };
+    let student_config = StudentConfig { num_points: 64, ..StudentConfig::with_memory(MemoryKind::Cnn1d) };
+    let sim = SimConfig::default();
+    let mut shard = Shard::new(&sim, Arc::new(promptpick_actors::objects::load_builtin()), envs, 4)?;
+    let mut views = StudentViews::new(&camera, envs, "actor-0", true)?;
+    let net = ActorCritic::new(&ModelConfig { hidden: vec![32], ..ModelConfig::default() }, tch::Device::Cpu, 1)?;
+    let mut teacher = ActingPolicy { net, version: 0, state: None };
+    let mut student = ActingStudent::new(StudentPolicy::new(&student_config, tch::Device::Cpu, 2)?, 0, envs);
+    let handle = tokio::runtime::Handle::current();
+
+    let mut collect = move |steps: usize, seq: u64| {
+        let client = client.clone();
+        let mut segment = |q| Ok(handle.block_on(client.segment(q))?);
+        let header = DistillHeader { run_id: run, actor_id: "actor-0", chunk_seq: seq, beta: 1.0, seed: 5 };
+        collect_distill_chunk(&mut shard, &mut views, &mut teacher, &mut student, &mut segment, steps, &header)
+    };
+    let up = tokio::task::block_in_place(|| collect(steps, 0))?;
+    assert_eq!(up.failed_masks, 0, "the service answered every frame");
+    lo.stop().await;
+
+    let started = std::time::Instant::now();
+    let (down, too_many) = tokio::task::block_in_place(|| (collect(steps, 1), collect(MAX_LOST_IN_A_ROW as usize, 2)));
+    eprintln!("{} failing steps took {:.1} s", MAX_LOST_IN_A_ROW, started.elapsed().as_secs_f64());
+    let down = down?;
+    assert_eq!(down.failed_masks as usize, steps * envs, "every frame of the chunk lost its mask");
+    let flagged = down.cloud.to_f16()?.chunks_exact(4).filter(|p| p[3].to_f32() > 0.5).count();
+    assert_eq!(flagged, 0, "a lost mask flags no point");
+    assert_eq!(down.num_steps as usize, steps, "the chunk is whole");
+    let err = too_many.err().ok_or("30 more failed requests in a row must end the collection")?;
+    assert!(format!("{err:#}").contains("in a row"), "the error says why: {err:#}");
+    Ok(())
+}

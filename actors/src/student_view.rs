@@ -45,6 +45,10 @@ pub struct StudentViews {
     ground_truth: bool,
     /// Frames whose segmentation failed this step and were left with an empty mask.
     pub failed_masks: u64,
+    /// Steps whose whole mask request failed (timed out, refused, malformed reply).
+    pub lost_replies: u64,
+    /// Such steps in a row, up to now; 0 after any step that got its masks.
+    pub consecutive_lost: u32,
 }
 
 impl StudentViews {
@@ -67,6 +71,8 @@ impl StudentViews {
             client: client.to_owned(),
             ground_truth,
             failed_masks: 0,
+            lost_replies: 0,
+            consecutive_lost: 0,
         })
     }
 
@@ -126,6 +132,7 @@ impl StudentViews {
                     episode: self.episode[env],
                 });
             }
+            self.consecutive_lost = 0;
             match outcome.mask.as_ref().map(|m| m.unpack()) {
                 Some(Ok(pixels)) => self.clouds[env].apply_mask(&pixels),
                 _ => {
@@ -135,6 +142,18 @@ impl StudentViews {
             }
         }
         Ok(())
+    }
+
+    /// The step's mask request failed as a whole: every cloud goes unmasked (as a segmenter that
+    /// sees nothing), and the loss is counted. A service that is slow for a moment costs the masks
+    /// of the frames it missed, not the actor; its tracker re-prompts at the next episode.
+    pub fn lose_masks(&mut self) {
+        for cloud in &mut self.clouds {
+            cloud.apply_mask(&[]);
+        }
+        self.failed_masks += self.clouds.len() as u64;
+        self.lost_replies += 1;
+        self.consecutive_lost += 1;
     }
 
     /// Every env's cloud, `[M, N, 4]` flattened.

@@ -257,11 +257,15 @@ fn render_ms_per_frame(scene: &SceneArgs, envs: usize) -> anyhow::Result<f64> {
 pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
     tch::set_num_threads(1);
     let policy = load_policy(&cmd.policy)?;
-    let (base, source) = promptpick::eval::trained_sim_config(&cmd.policy, cmd.run_config.as_deref())?;
-    match source {
-        Some(path) => eprintln!("simulation settings from {}", path.display()),
+    let trained = promptpick::eval::trained_run_config(&cmd.policy, cmd.run_config.as_deref())?;
+    match &trained {
+        Some((_, path)) => eprintln!("simulation, camera and segmenter settings from {}", path.display()),
         None => eprintln!("no run config beside {}: built-in simulation settings", cmd.policy.display()),
     }
+    let (base, camera, segmenter) = match trained {
+        Some((run, _)) => (run.sim, run.camera, run.segmenter),
+        None => (Default::default(), CameraConfig::default(), ServiceConfig::default()),
+    };
     let spec = EvalSpec {
         sim: cmd.scene.applied_to(base),
         objects: cmd.scene.object_set()?,
@@ -276,16 +280,15 @@ pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
                 [cmd.miss_scale, cmd.switch_scale].iter().all(|x| x.is_finite() && *x >= 0.0),
                 "--miss-scale and --switch-scale must be finite and ≥ 0"
             );
-            let mut service = ServiceConfig { run: "eval-student".into(), ..ServiceConfig::default() };
+            // The run's camera (resolution, pose) and segmenter settings, as the student was trained.
+            let mut service = ServiceConfig { run: "eval-student".into(), metrics_addr: None, ..segmenter };
             let syn = &mut service.synthetic;
             let clamp = |p: f64| p.clamp(0.0, 1.0);
             (syn.miss_base, syn.miss_occluded) =
                 (clamp(syn.miss_base * cmd.miss_scale), clamp(syn.miss_occluded * cmd.miss_scale));
             (syn.switch_base, syn.switch_occluded) =
                 (clamp(syn.switch_base * cmd.switch_scale), clamp(syn.switch_occluded * cmd.switch_scale));
-            with_loopback_segmenter(service, |segment| {
-                evaluate(&mut StudentEval::new(net, &CameraConfig::default(), segment), &spec)
-            })?
+            with_loopback_segmenter(service, |segment| evaluate(&mut StudentEval::new(net, &camera, segment), &spec))?
         }
     };
     if !cmd.json {

@@ -19,6 +19,11 @@ use super::policy::ActingPolicy;
 use crate::sim::{ACTION_DIM, STUDENT_PROPRIO_DIM, Shard, StepOutput, TEACHER_OBS_DIM};
 use crate::student_view::StudentViews;
 
+/// Mask requests that may fail one after another before the actor gives up: a segmenter that is
+/// slow for a moment (a loaded machine, a restart) costs those steps' masks; one that never answers
+/// is an error the operator has to see.
+pub const MAX_LOST_IN_A_ROW: u32 = 30;
+
 /// The student an actor acts with, and its per-env memory.
 pub struct ActingStudent {
     pub net: StudentPolicy,
@@ -79,9 +84,15 @@ pub fn collect_distill_chunk(
         let queries = views.queries(shard).context("rendering the student's view")?;
         render_s += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
-        let reply = segment(queries).context("segmenting the frames")?;
+        let masked = segment(queries).and_then(|reply| Ok(views.apply(&reply)?));
         segment_s += clock.elapsed().as_secs_f64();
-        views.apply(&reply).context("applying the masks")?;
+        if let Err(e) = masked {
+            views.lose_masks();
+            tracing::warn!(error = %e, lost_in_a_row = views.consecutive_lost, "a step's masks were lost");
+            if views.consecutive_lost >= MAX_LOST_IN_A_ROW {
+                return Err(e.context(format!("segmenting the frames: {MAX_LOST_IN_A_ROW} steps in a row failed")));
+            }
+        }
         views.clouds(&mut step_cloud);
         shard.student_proprio(&mut step_proprio);
         shard.teacher_obs(&mut step_teacher);

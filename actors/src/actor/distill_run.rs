@@ -44,6 +44,13 @@ pub struct DistillActorConfig {
     pub beta_warmup_updates: u64,
     /// Send the renderer's instance ids with each frame (the `synthetic` segmenter needs them).
     pub send_ground_truth: bool,
+    /// Chunks published with one student version before the actor waits for the next (0: never
+    /// waits). Bounds how much data each update brings, so collection does not take the cores the
+    /// update needs and each sample is trained on more often before the bounded dataset drops it.
+    pub chunks_per_version: u32,
+    /// The longest wait for a new version (s); then it collects on with the one it has, so a slow
+    /// or restarting learner, or a missing actor's share, never stalls the run.
+    pub version_wait_s: f64,
     pub segmenter: ClientConfig,
     pub transport: TransportConfig,
     pub torch_threads: i32,
@@ -158,9 +165,23 @@ pub async fn run(config: DistillActorConfig, shutdown: watch::Receiver<bool>) ->
     let mut state = Some((shard, views, teacher));
     let key = keys::distill(&run_id, &actor_id);
     let handle = tokio::runtime::Handle::current();
-    for chunk_seq in 0u64.. {
+    let mut chunks_with_version = 0u32;
+    'chunks: for chunk_seq in 0u64.. {
         if *shutdown.borrow() || *stop_rx.borrow() {
             break;
+        }
+        if config.chunks_per_version > 0 && chunks_with_version >= config.chunks_per_version {
+            let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(config.version_wait_s.max(0.0));
+            let newer = |rx: &watch::Receiver<_>| {
+                rx.has_changed().unwrap_or(false) || announced.load(Ordering::Relaxed) > student.version
+            };
+            while !newer(&weights_rx) && tokio::time::Instant::now() < deadline {
+                if *shutdown.borrow() || *stop_rx.borrow() {
+                    break 'chunks;
+                }
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+            chunks_with_version = 0;
         }
         let mut newest = weights_rx.borrow_and_update().clone().filter(|w| w.version != student.version);
         if newest.is_none() && announced.load(Ordering::Relaxed) > student.version {
@@ -178,6 +199,7 @@ pub async fn run(config: DistillActorConfig, shutdown: watch::Receiver<bool>) ->
             student.net.load_safetensors_bytes(&w.safetensors).context("student weights")?;
             student.version = w.version;
             updates = w.iteration;
+            chunks_with_version = 0;
         }
         let (mut shard, mut views, mut teacher) = state.take().context("actor state lost")?;
         let beta = beta_for(&config, updates);
@@ -197,6 +219,7 @@ pub async fn run(config: DistillActorConfig, shutdown: watch::Receiver<bool>) ->
         state = Some(back);
         student = student_back;
         publish_blocking(&session, &key, encode(&chunk?)?).await?;
+        chunks_with_version += 1;
     }
     let _ = session.close().await;
     Ok(())

@@ -1,7 +1,8 @@
 //! The DAgger update: minibatches of freshly sampled windows, the masked MSE between the student's
-//! actions and the teacher's action means, gradient-norm clip and Adam (the learner's own, so the
-//! moments checkpoint like the teacher's). The student's proprioception statistics absorb each
-//! episode as it is ingested — before any update trains on it, like rsl_rl's distillation.
+//! actions and the teacher's action means (clipped to the action bounds), gradient-norm clip and
+//! Adam (the learner's own, so the moments checkpoint like the teacher's). The student's
+//! proprioception statistics absorb each episode as it is ingested — before any update trains on
+//! it, like rsl_rl's distillation.
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
 
@@ -74,6 +75,10 @@ impl Dagger {
         let (proprio, cloud, starts) = (on(&batch.proprio)?, on(&batch.cloud)?, on(&batch.episode_starts)?);
         let (teacher, mask) = (on(&batch.teacher_mean)?, on(&batch.loss_mask)?);
         let (actions, _) = self.policy.forward_sequence(&proprio, &cloud, &starts, &state)?;
+        // The label is the action the teacher would execute: its mean clipped to the action bounds,
+        // as the env clips it. A mean past ±1 (PPO's Gaussian mean is unbounded) acts exactly like
+        // ±1, and asking the student for the excess spends capacity on what changes nothing.
+        let teacher = teacher.f_clamp(-1.0, 1.0)?;
         let sq = actions.f_sub(&teacher)?.f_square()?.f_mean_dim(-1, false, Kind::Float)?;
         let count = f64::try_from(mask.f_sum(Kind::Float)?)?;
         let loss = sq.f_mul(&mask)?.f_sum(Kind::Float)?.f_div_scalar(count.max(1.0))?;

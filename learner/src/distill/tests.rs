@@ -188,3 +188,36 @@ fn lstm_and_transformer_students_recall_what_a_memoryless_student_cannot() -> Re
     assert!(transformer < 0.1 * memoryless, "transformer {transformer} vs memoryless {memoryless}");
     Ok(())
 }
+
+#[test]
+fn a_teacher_mean_past_the_action_bounds_is_learned_as_the_bound_it_executes() -> Result<(), DistillError> {
+    let cfg = StudentConfig {
+        memory: MemoryKind::Cnn1d,
+        num_points: 8,
+        point_mlp: vec![8],
+        feature_dim: 8,
+        cnn_channels: 8,
+        head_hidden: vec![8],
+        ..StudentConfig::default()
+    };
+    let mut rng = Shuffler::new(3);
+    let data = recall_dataset(&cfg, 20, &mut rng)?; // labels are ±1 on every dimension
+    let dagger = Dagger::new(StudentPolicy::new(&cfg, Device::Cpu, 1)?, DaggerConfig::default())?;
+    let batch = sample_windows(&data, 4, 2, 8, &mut Shuffler::new(5))?;
+    let at_bound = dagger.evaluate(&batch)?;
+    // The same states with the teacher's mean at ±3: the env would execute ±1 all the same.
+    let with_labels = |labels: Tensor| WindowBatch {
+        teacher_mean: labels,
+        proprio: batch.proprio.shallow_clone(),
+        cloud: batch.cloud.shallow_clone(),
+        episode_starts: batch.episode_starts.shallow_clone(),
+        loss_mask: batch.loss_mask.shallow_clone(),
+        episode_ids: batch.episode_ids.shallow_clone(),
+    };
+    let past = with_labels(&batch.teacher_mean * 3.0);
+    assert_eq!(dagger.evaluate(&past)?, at_bound, "the excess past ±1 changed the loss");
+    // Inside the bounds the label counts as it is.
+    let inside = with_labels(&batch.teacher_mean * 0.5);
+    assert!((dagger.evaluate(&inside)? - at_bound).abs() > 1e-4);
+    Ok(())
+}

@@ -24,6 +24,12 @@ pub enum PositionKind {
     Learned,
 }
 
+/// Centre of the workspace (the table area objects are dropped on, x 0.3–0.75 m, |y| ≤ 0.3 m, and
+/// the hand above it), base frame, metres.
+pub const WORKSPACE_CENTER: [f64; 3] = [0.5, 0.0, 0.1];
+/// Half the workspace's extent, metres.
+pub const WORKSPACE_SCALE: f64 = 0.25;
+
 /// Architecture of the student policy. Defaults are the SPEC's sizes, scaled to the CPU budget.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -36,6 +42,12 @@ pub struct StudentConfig {
     pub action_dim: i64,
     /// Points per cloud N; each point is (x, y, z, mask flag).
     pub num_points: i64,
+    /// Subtracted from every point's (x, y, z) before the per-point MLP (m, base frame): the
+    /// workspace centre, so the network sees coordinates around zero.
+    pub cloud_center: [f64; 3],
+    /// Then divided by this (m): coordinates of the workspace land in about ±1, so a centimetre is
+    /// a visible change for the first layer (raw metres vary by a few tenths across the scene).
+    pub cloud_scale: f64,
     /// Widths of the shared per-point MLP (ELU after every layer, then max-pooling).
     pub point_mlp: Vec<i64>,
     /// Width of the per-step feature that enters the memory.
@@ -72,6 +84,8 @@ impl Default for StudentConfig {
             proprio_dim: 43,
             action_dim: 11,
             num_points: 256,
+            cloud_center: WORKSPACE_CENTER,
+            cloud_scale: WORKSPACE_SCALE,
             point_mlp: vec![32, 64, 128],
             feature_dim: 256,
             cnn_channels: 256,
@@ -155,6 +169,13 @@ impl StudentConfig {
         }
         if self.positions == PositionKind::Sinusoidal && self.tf_dim % 2 != 0 {
             return Err(format!("student: sinusoidal positions need an even tf_dim, got {}", self.tf_dim));
+        }
+        if !(self.cloud_scale.is_finite() && self.cloud_scale > 0.0) || self.cloud_center.iter().any(|c| !c.is_finite())
+        {
+            return Err(format!(
+                "student: cloud_scale must be positive and cloud_center finite, got {} and {:?}",
+                self.cloud_scale, self.cloud_center
+            ));
         }
         if self.obs_clip.is_nan() || self.obs_clip <= 0.0 {
             return Err(format!("student: obs_clip must be positive, got {}", self.obs_clip));

@@ -26,6 +26,9 @@ pub struct CloudEncoder {
     pub num_points: i64,
     pub proprio_dim: i64,
     pub obs_clip: f64,
+    /// (x, y, z) ↦ (x, y, z − centre) / scale before the per-point MLP; the flag passes unchanged.
+    pub cloud_center: [f64; 3],
+    pub cloud_scale: f64,
 }
 
 impl CloudEncoder {
@@ -44,6 +47,8 @@ impl CloudEncoder {
             num_points: cfg.num_points,
             proprio_dim: cfg.proprio_dim,
             obs_clip: cfg.obs_clip,
+            cloud_center: cfg.cloud_center,
+            cloud_scale: cfg.cloud_scale,
         })
     }
 
@@ -81,11 +86,21 @@ impl CloudEncoder {
         Ok((scene, target))
     }
 
+    /// Clouds `[M, N, 4]` with their coordinates centred and scaled (the flag channel untouched).
+    pub fn normalize_points(&self, points: &Tensor) -> Result<Tensor, ModelError> {
+        let [cx, cy, cz] = self.cloud_center;
+        let inv = 1.0 / self.cloud_scale;
+        let dev = points.device();
+        let shift = Tensor::f_from_slice(&[cx as f32, cy as f32, cz as f32, 0.0])?.f_to(dev)?;
+        let mul = Tensor::f_from_slice(&[inv as f32, inv as f32, inv as f32, 1.0])?.f_to(dev)?;
+        Ok(points.f_sub(&shift)?.f_mul(&mul)?)
+    }
+
     /// Step features `[.., F]` of proprio `[.., P]` and cloud `[.., N, 4]` (any equal leading dims).
     pub fn forward(&self, proprio: &Tensor, cloud: &Tensor) -> Result<Tensor, ModelError> {
         let lead = self.check(proprio, cloud)?;
         let points = cloud.f_to_kind(Kind::Float)?.f_reshape([-1, self.num_points, 4])?;
-        let (scene, target) = self.pools(&points)?;
+        let (scene, target) = self.pools(&self.normalize_points(&points)?)?;
         let z = self.proprio_norm.normalize(&proprio.f_to_kind(Kind::Float)?, Some(self.obs_clip))?;
         let z = z.f_reshape([-1, self.proprio_dim])?;
         let joined = Tensor::f_cat(&[scene, target, z], -1)?;

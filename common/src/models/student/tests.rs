@@ -216,3 +216,35 @@ fn a_state_of_the_wrong_memory_is_an_error_not_a_panic() -> Result<(), ModelErro
     assert!(matches!(net.step(&proprio.get(0), &short_cloud, &net.zero_state(2)), Err(ModelError::Input { .. })));
     Ok(())
 }
+
+#[test]
+fn the_cloud_is_centred_and_scaled_before_the_point_mlp_and_the_flag_passes() -> Result<(), ModelError> {
+    let cfg = StudentConfig { cloud_center: [0.5, 0.0, 0.1], cloud_scale: 0.25, ..tiny(MemoryKind::Lstm) };
+    let net = net(&cfg, 3)?;
+    let point = Tensor::from_slice(&[0.75f32, 0.25, 0.35, 1.0, 0.5, 0.0, 0.1, 0.0]).view([1, 2, 4]);
+    let got = net.encoder.normalize_points(&point)?;
+    let want = Tensor::from_slice(&[1.0f32, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]).view([1, 2, 4]);
+    assert!(max_diff(&got, &want)? < 1e-6, "{got:?}");
+    // The same network with the identity sees the raw cloud: its features differ.
+    let raw =
+        StudentPolicy::new(&StudentConfig { cloud_center: [0.0; 3], cloud_scale: 1.0, ..cfg.clone() }, Device::Cpu, 3)?;
+    let (proprio, cloud) = inputs(&cfg, 1, 2);
+    let diff = max_diff(&net.encoder.forward(&proprio, &cloud)?, &raw.encoder.forward(&proprio, &cloud)?)?;
+    assert!(diff > 1e-4, "the normalisation changed nothing ({diff})");
+    Ok(())
+}
+
+#[test]
+fn a_weights_file_from_before_the_cloud_normalisation_loads_with_the_identity() -> Result<(), ModelError> {
+    let net = net(&tiny(MemoryKind::Transformer), 4)?;
+    let mut metadata = net.weights_metadata()?;
+    let mut fields: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(&metadata["student_config"]).map_err(|e| ModelError::Metadata(e.to_string()))?;
+    assert!(fields.remove("cloud_center").is_some() && fields.remove("cloud_scale").is_some());
+    metadata.insert("student_config".into(), serde_json::Value::Object(fields).to_string());
+    let old = weights::student_config_from_metadata(&metadata)?;
+    assert_eq!((old.cloud_center, old.cloud_scale), ([0.0; 3], 1.0));
+    let current = weights::student_config_from_metadata(&net.weights_metadata()?)?;
+    assert_eq!(current, net.config, "a current file keeps its own normalisation");
+    Ok(())
+}

@@ -25,7 +25,15 @@ pub fn student_config_from_metadata(metadata: &HashMap<String, String>) -> Resul
     }
     let json =
         metadata.get("student_config").ok_or_else(|| ModelError::Metadata("no `student_config` entry".into()))?;
-    serde_json::from_str(json).map_err(|e| ModelError::Metadata(format!("student_config: {e}")))
+    let mut value: serde_json::Value =
+        serde_json::from_str(json).map_err(|e| ModelError::Metadata(format!("student_config: {e}")))?;
+    // Files written before the cloud normalisation existed were trained on raw coordinates: they
+    // load with the identity, not with today's defaults.
+    if let Some(fields) = value.as_object_mut() {
+        fields.entry("cloud_center").or_insert_with(|| serde_json::json!([0.0, 0.0, 0.0]));
+        fields.entry("cloud_scale").or_insert_with(|| serde_json::json!(1.0));
+    }
+    serde_json::from_value(value).map_err(|e| ModelError::Metadata(format!("student_config: {e}")))
 }
 
 impl StudentPolicy {
