@@ -53,8 +53,6 @@ pub enum LoadedPolicy {
     Student(promptpick_common::models::StudentPolicy),
 }
 
-/// Loads a teacher or student from a weights file (`policy.safetensors`, `student.safetensors`) or
-/// a learner checkpoint of either stage; the error names why each reading failed.
 /// The run config a policy file was trained under: `config.toml` in its folder (a run directory's
 /// policy.safetensors) or one folder up (its checkpoints/).
 pub fn run_config_beside(policy: &Path) -> Option<std::path::PathBuf> {
@@ -88,6 +86,8 @@ pub fn trained_sim_config(
     })
 }
 
+/// Loads a teacher or student from a weights file (`policy.safetensors`, `student.safetensors`) or
+/// a learner checkpoint of either stage; the error names why each reading failed.
 pub fn load_policy(path: &Path) -> anyhow::Result<LoadedPolicy> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let teacher = match ActorCritic::from_safetensors_bytes(&bytes, Device::Cpu) {

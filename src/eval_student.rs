@@ -93,6 +93,19 @@ fn unique_suffix() -> String {
     format!("{nanos:x}-{}", NEXT.fetch_add(1, Ordering::Relaxed))
 }
 
+/// `base` with the synthetic backend's miss rates (visible and occluded) multiplied by
+/// `miss_scale` and its switch-to-a-neighbour rates by `switch_scale`, each clamped to [0, 1]
+/// (1 and 1 keep the calibrated defaults of docs/segmenter.md).
+pub fn scaled_synthetic(base: &ServiceConfig, miss_scale: f64, switch_scale: f64) -> ServiceConfig {
+    let mut service = base.clone();
+    let syn = &mut service.synthetic;
+    let scaled = |p: f64, k: f64| (p * k).clamp(0.0, 1.0);
+    (syn.miss_base, syn.miss_occluded) = (scaled(syn.miss_base, miss_scale), scaled(syn.miss_occluded, miss_scale));
+    (syn.switch_base, syn.switch_occluded) =
+        (scaled(syn.switch_base, switch_scale), scaled(syn.switch_occluded, switch_scale));
+    service
+}
+
 /// Starts the segmentation service described by `service` on a loopback Zenoh session, waits for
 /// it, runs `body` with a blocking mask function, and stops the service.
 pub fn with_loopback_segmenter<T>(

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use clap::{Args, Subcommand, ValueEnum};
 use promptpick::eval::{EvalSpec, LoadedPolicy, TeacherEval, evaluate, load_policy};
-use promptpick::eval_student::{StudentEval, with_loopback_segmenter};
+use promptpick::eval_student::{StudentEval, scaled_synthetic, with_loopback_segmenter};
 use promptpick_actors::camera::{CameraConfig, Renderer};
 use promptpick_actors::geometry::SceneGeometry;
 use promptpick_actors::objects::{self, ObjectSet, Split};
@@ -77,7 +77,7 @@ impl SceneArgs {
     }
 
     /// `base` (e.g. a run's dynamics and action scaling) with this scene, object count and split.
-    fn applied_to(&self, mut c: SimConfig) -> SimConfig {
+    pub(super) fn applied_to(&self, mut c: SimConfig) -> SimConfig {
         (c.scene, c.objects_per_env, c.split, c.object_filter) =
             (self.scene.into(), self.objects, self.split.into(), None);
         if let Some(hz) = self.physics_hz {
@@ -86,7 +86,7 @@ impl SceneArgs {
         c
     }
 
-    fn object_set(&self) -> anyhow::Result<Arc<ObjectSet>> {
+    pub(super) fn object_set(&self) -> anyhow::Result<Arc<ObjectSet>> {
         Ok(Arc::new(objects::load_or_builtin(self.objects_file.as_deref())?))
     }
 }
@@ -254,18 +254,28 @@ fn render_ms_per_frame(scene: &SceneArgs, envs: usize) -> anyhow::Result<f64> {
     Ok(started.elapsed().as_secs_f64() * 1e3 / frames as f64)
 }
 
+/// The simulation, camera and segmenter settings `policy` was trained with (its run config's, or
+/// the built-in defaults without one), saying on stderr where they came from.
+pub(super) fn trained_settings(
+    policy: &std::path::Path,
+    run_config: Option<&std::path::Path>,
+) -> anyhow::Result<(SimConfig, CameraConfig, ServiceConfig)> {
+    Ok(match promptpick::eval::trained_run_config(policy, run_config)? {
+        Some((run, path)) => {
+            eprintln!("simulation, camera and segmenter settings from {}", path.display());
+            (run.sim, run.camera, run.segmenter)
+        }
+        None => {
+            eprintln!("no run config beside {}: built-in simulation settings", policy.display());
+            (SimConfig::default(), CameraConfig::default(), ServiceConfig::default())
+        }
+    })
+}
+
 pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
     tch::set_num_threads(1);
     let policy = load_policy(&cmd.policy)?;
-    let trained = promptpick::eval::trained_run_config(&cmd.policy, cmd.run_config.as_deref())?;
-    match &trained {
-        Some((_, path)) => eprintln!("simulation, camera and segmenter settings from {}", path.display()),
-        None => eprintln!("no run config beside {}: built-in simulation settings", cmd.policy.display()),
-    }
-    let (base, camera, segmenter) = match trained {
-        Some((run, _)) => (run.sim, run.camera, run.segmenter),
-        None => (Default::default(), CameraConfig::default(), ServiceConfig::default()),
-    };
+    let (base, camera, segmenter) = trained_settings(&cmd.policy, cmd.run_config.as_deref())?;
     let spec = EvalSpec {
         sim: cmd.scene.applied_to(base),
         objects: cmd.scene.object_set()?,
@@ -281,13 +291,8 @@ pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
                 "--miss-scale and --switch-scale must be finite and ≥ 0"
             );
             // The run's camera (resolution, pose) and segmenter settings, as the student was trained.
-            let mut service = ServiceConfig { run: "eval-student".into(), metrics_addr: None, ..segmenter };
-            let syn = &mut service.synthetic;
-            let clamp = |p: f64| p.clamp(0.0, 1.0);
-            (syn.miss_base, syn.miss_occluded) =
-                (clamp(syn.miss_base * cmd.miss_scale), clamp(syn.miss_occluded * cmd.miss_scale));
-            (syn.switch_base, syn.switch_occluded) =
-                (clamp(syn.switch_base * cmd.switch_scale), clamp(syn.switch_occluded * cmd.switch_scale));
+            let run_service = ServiceConfig { run: "eval-student".into(), metrics_addr: None, ..segmenter };
+            let service = scaled_synthetic(&run_service, cmd.miss_scale, cmd.switch_scale);
             with_loopback_segmenter(service, |segment| evaluate(&mut StudentEval::new(net, &camera, segment), &spec))?
         }
     };

@@ -1,11 +1,16 @@
-//! `study context`: the student's imitation loss against its context length (issue 5).
+//! `study context`: the student's imitation loss against its context length; `study
+//! robustness`: its success as the segmenter's errors grow (issue 5).
 use std::path::PathBuf;
 
 use clap::Subcommand;
 use promptpick::context_study::{ContextStudySpec, run_context_study};
+use promptpick::eval::{EvalSpec, LoadedPolicy, load_policy};
+use promptpick::robustness_study::{RobustnessSpec, run_robustness_study};
 use promptpick_common::models::MemoryKind;
+use promptpick_segmenter::ServiceConfig;
 
 use super::bench::parse_memory;
+use super::sim::{EvalBudgetArgs, SceneArgs, trained_settings};
 
 #[derive(Subcommand, Debug)]
 pub enum StudyCmd {
@@ -37,6 +42,29 @@ pub enum StudyCmd {
         #[arg(long, default_value = "docs/context_study")]
         out: PathBuf,
     },
+    /// Evaluate a student as the synthetic segmenter's miss and switch rates are scaled up (a
+    /// perfect segmenter, then each rate swept with the other at its calibrated value); writes
+    /// robustness.{csv,md,png} into --out.
+    Robustness {
+        /// A student weights file or checkpoint; its run config (beside it, or --run-config) gives
+        /// the simulation, camera and segmenter settings.
+        #[arg(long)]
+        policy: PathBuf,
+        #[arg(long)]
+        run_config: Option<PathBuf>,
+        #[command(flatten)]
+        scene: SceneArgs,
+        #[command(flatten)]
+        budget: EvalBudgetArgs,
+        /// Multipliers of the miss rates, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "0,1,2,4,8")]
+        miss_scales: Vec<f64>,
+        /// Multipliers of the switch rates, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "0,1,2,4,8")]
+        switch_scales: Vec<f64>,
+        #[arg(long, default_value = "docs/robustness")]
+        out: PathBuf,
+    },
 }
 
 pub fn study_cmd(cmd: StudyCmd) -> anyhow::Result<()> {
@@ -52,6 +80,25 @@ pub fn study_cmd(cmd: StudyCmd) -> anyhow::Result<()> {
                 );
             }
             println!("wrote {}/context_study.{{csv,md,png}}", spec.out.display());
+            Ok(())
+        }
+        StudyCmd::Robustness { policy, run_config, scene, budget, miss_scales, switch_scales, out } => {
+            tch::set_num_threads(1);
+            let LoadedPolicy::Student(net) = load_policy(&policy)? else {
+                anyhow::bail!("{}: the robustness study needs a student (a teacher sees no masks)", policy.display());
+            };
+            let (base, camera, segmenter) = trained_settings(&policy, run_config.as_deref())?;
+            let eval = EvalSpec {
+                sim: scene.applied_to(base),
+                objects: scene.object_set()?,
+                episodes: budget.episodes,
+                seeds: budget.seed_list(),
+                num_envs: budget.envs,
+            };
+            let service = ServiceConfig { run: "robustness".into(), metrics_addr: None, ..segmenter };
+            let spec = RobustnessSpec { eval, camera, service, miss_scales, switch_scales, policy, out };
+            run_robustness_study(&net, &spec)?;
+            println!("wrote {}/robustness.{{csv,md,png}}", spec.out.display());
             Ok(())
         }
     }
