@@ -32,7 +32,7 @@ const KR: f32 = 2.5;
 const V_MAX: f32 = 0.35;
 const V_MAX_HOLDING: f32 = 0.35;
 /// Palm bottom sits this far above the grasp point, minus a clearance over the object top.
-const PALM_CLEARANCE: f32 = 0.05;
+const PALM_CLEARANCE: f32 = 0.04;
 /// Grasp point height above the target's top while approaching (fingertips hang 4.2 cm below it).
 const APPROACH_HEIGHT: f32 = 0.08;
 const CLOSE_STEPS: u32 = 8;
