@@ -85,12 +85,14 @@ impl EvalPolicy for StudentEval<'_> {
     }
 }
 
-/// A process-unique suffix for stream ids (time and a counter; no randomness needed).
+/// A process-unique suffix for stream ids: a counter, so that every evaluation (seed, cell) of a
+/// process gets new streams the service never tracked, and the same command names them the same
+/// way on every run — the synthetic backend seeds each stream from its id, so a time-based name
+/// made student evaluations irreproducible.
 fn unique_suffix() -> String {
     use std::sync::atomic::{AtomicU64, Ordering};
     static NEXT: AtomicU64 = AtomicU64::new(0);
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
-    format!("{nanos:x}-{}", NEXT.fetch_add(1, Ordering::Relaxed))
+    format!("{}", NEXT.fetch_add(1, Ordering::Relaxed))
 }
 
 /// `base` with the synthetic backend's miss rates (visible and occluded) multiplied by

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use tokio::sync::watch;
 
 use crate::checkpoint::{latest_valid_student, save_student_checkpoint};
-use crate::distill::{Dagger, DaggerConfig, DaggerStats, DistillError, EpisodeBuilder, EpisodeDataset};
+use crate::distill::{Dagger, DaggerConfig, DaggerStats, DistillError, EpisodeBuilder, EpisodeDataset, snapshot};
 use crate::latest_weights::LatestWeights;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -133,14 +133,36 @@ pub async fn run(config: DistillLearnerConfig, shutdown: watch::Receiver<bool>) 
         }
         None => (Dagger::new(StudentPolicy::new(&config.student, device, config.seed)?, config.dagger.clone())?, 1),
     };
-    let mut dataset = EpisodeDataset::new(config.dagger.capacity_steps);
+    // A resumed run gets its aggregated episodes back from the snapshot beside the checkpoints; a
+    // missing or unreadable one costs only the data (the run refills it), never the resume.
+    let snapshot_path = ckpt_dir.as_ref().map(|d| d.join(snapshot::DATASET_FILE));
+    let widths = (config.student.proprio_dim, config.student.num_points, config.student.action_dim);
+    let mut dataset = match (&snapshot_path, config.resume) {
+        (Some(path), true) => match snapshot::load_dataset(path, config.dagger.capacity_steps, widths) {
+            Ok(Some(d)) => {
+                tracing::info!(path = %path.display(), steps = d.steps(), episodes = d.num_episodes(), "restored the aggregated dataset");
+                d
+            }
+            Ok(None) => EpisodeDataset::new(config.dagger.capacity_steps),
+            Err(e) => {
+                tracing::warn!(path = %path.display(), error = %e, "refused the dataset snapshot; starting with none");
+                EpisodeDataset::new(config.dagger.capacity_steps)
+            }
+        },
+        _ => EpisodeDataset::new(config.dagger.capacity_steps),
+    };
     let csv = match &config.run_dir {
         Some(dir) => Some(DistillCsv::open(dir, config.resume)?),
         None => None,
     };
-    let checkpoint = |dagger: &Dagger, version: u64| -> anyhow::Result<()> {
+    let checkpoint = |dagger: &Dagger, version: u64, dataset: &EpisodeDataset| -> anyhow::Result<()> {
         let (Some(dir), Some(ckpt)) = (&config.run_dir, &ckpt_dir) else { return Ok(()) };
         save_student_checkpoint(ckpt, dagger, version, &config_json, config.keep_checkpoints)?;
+        if let Some(path) = &snapshot_path
+            && dataset.num_episodes() > 0
+        {
+            crate::checkpoint::write_atomic(path, &snapshot::encode_dataset(dataset)?)?;
+        }
         // The plain weights beside them, for `promptpick eval` and deployment.
         crate::checkpoint::write_atomic(&dir.join("student.safetensors"), &dagger.policy.to_safetensors_bytes()?)?;
         Ok(())
@@ -293,7 +315,7 @@ pub async fn run(config: DistillLearnerConfig, shutdown: watch::Receiver<bool>) 
             csv.append(&record)?;
         }
         if config.checkpoint_every > 0 && dagger.updates % config.checkpoint_every == 0 {
-            checkpoint(&dagger, version)?;
+            checkpoint(&dagger, version, &dataset)?;
         }
         records.push(record);
         (new_steps, ended, lifted, goal, lag_sum, lag_n) = (0, 0, 0, 0, 0, 0);
@@ -309,7 +331,7 @@ pub async fn run(config: DistillLearnerConfig, shutdown: watch::Receiver<bool>) 
         reason: "DAgger budget spent".into(),
     };
     publish_blocking(&session, &keys::control(&run_id), encode(&stop)?).await?;
-    checkpoint(&dagger, version)?;
+    checkpoint(&dagger, version, &dataset)?;
     let _ = session.close().await;
     Ok(records)
 }

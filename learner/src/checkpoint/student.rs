@@ -2,7 +2,8 @@
 //! of the student), Adam's moments as in the teacher's format, and metadata `format`, `updates`,
 //! `version` (the last published weights version), `adam_step`, `shuffler_state`,
 //! `student_config`, `dagger_config`, `run_config` and `checksum`. The aggregated episode data set
-//! is not saved: after a resume it refills from the actors, as PPO's rollouts do.
+//! is too large to go into every checkpoint: the learner keeps one snapshot of it beside them
+//! (`distill::snapshot`, `checkpoints/dataset.safetensors`, rewritten at each checkpoint).
 use std::path::{Path, PathBuf};
 
 use tch::{Device, Tensor};

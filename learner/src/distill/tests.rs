@@ -221,3 +221,33 @@ fn a_teacher_mean_past_the_action_bounds_is_learned_as_the_bound_it_executes() -
     assert!((dagger.evaluate(&inside)? - at_bound).abs() > 1e-4);
     Ok(())
 }
+
+#[test]
+fn a_dataset_snapshot_restores_every_episode_and_refuses_other_widths() -> Result<(), DistillError> {
+    let cfg = StudentConfig { num_points: 8, ..StudentConfig::default() };
+    let mut rng = Shuffler::new(21);
+    let data = recall_dataset(&cfg, 12, &mut rng)?;
+    let widths = (cfg.proprio_dim, cfg.num_points, cfg.action_dim);
+    let bytes = super::snapshot::encode_dataset(&data)?;
+    let back = super::snapshot::decode_dataset(&bytes, usize::MAX, widths)?;
+    assert_eq!((back.num_episodes(), back.steps()), (data.num_episodes(), data.steps()));
+    for (a, b) in data.episodes().zip(back.episodes()) {
+        assert_eq!(a.len(), b.len());
+        for (x, y) in
+            [(&a.proprio, &b.proprio), (&a.teacher_mean, &b.teacher_mean), (&a.student_action, &b.student_action)]
+        {
+            assert_eq!(f64::try_from((x - y).abs().max())?, 0.0);
+        }
+        // Clouds travel as f16, as they do on the wire.
+        assert!(f64::try_from((&a.cloud - &b.cloud).abs().max())? < 1e-2);
+        assert!(a.done.equal(&b.done));
+    }
+    // A smaller bound keeps the newest episodes.
+    let bounded = super::snapshot::decode_dataset(&bytes, 20, widths)?;
+    assert!(bounded.steps() <= 20 || bounded.num_episodes() == 1);
+    // Another student's widths, and a truncated file, are refused with a reason.
+    let err = super::snapshot::decode_dataset(&bytes, usize::MAX, (cfg.proprio_dim, 16, cfg.action_dim));
+    assert!(matches!(err, Err(DistillError::Episode(m)) if m.contains("16 points")));
+    assert!(super::snapshot::decode_dataset(&bytes[..bytes.len() / 2], usize::MAX, widths).is_err());
+    Ok(())
+}
