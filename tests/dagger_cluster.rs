@@ -122,7 +122,20 @@ async fn student_learner_and_actors_run_dagger_over_zenoh() -> TestResult {
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert_eq!(names, vec!["student_00000003.safetensors", "student_00000006.safetensors"]);
+    assert_eq!(names, vec!["dataset.safetensors", "student_00000003.safetensors", "student_00000006.safetensors"]);
+    // The snapshot beside them holds the aggregated episodes of the last checkpoint (update 6).
+    let widths = (student.proprio_dim, student.num_points, student.action_dim);
+    let snapshot = promptpick_learner::distill::snapshot::load_dataset(
+        &ckpts.join(promptpick_learner::distill::snapshot::DATASET_FILE),
+        usize::MAX,
+        widths,
+    )?
+    .ok_or("no dataset snapshot")?;
+    assert_eq!(
+        snapshot.num_episodes() as u64,
+        records[5].stats.dataset_episodes,
+        "the snapshot is the dataset of update 6"
+    );
     let latest = promptpick_learner::checkpoint::latest_valid_student(&ckpts, tch::Device::Cpu)?;
     let (_, resumed) = latest.ok_or("no student checkpoint loads")?;
     assert_eq!((resumed.dagger.updates, resumed.version), (6, 7));
