@@ -183,9 +183,9 @@ async fn a_segmenter_that_stops_answering_costs_masks_until_too_many_fail_in_a_r
     let backend = make_backend(&config)?;
     let lo = bounded("starting the service", Loopback::start(config, backend)).await??;
     let session = bounded("opening a client session", lo.client_session()).await??;
-    // No retries, so each failed request costs one step; a timeout loose enough for a loaded machine
-    // (a stopped service answers "no reply" at once, so the failing steps do not wait it out).
-    let quick = ClientConfig { timeout_ms: 3_000, retries: 0, ..ClientConfig::default() };
+    // No retries, so each failed request costs one step; a timeout loose enough for a loaded CI
+    // machine (a stopped service answers "no reply" at once, so the failing steps do not wait it out).
+    let quick = ClientConfig { timeout_ms: 10_000, retries: 0, ..ClientConfig::default() };
     let client = Arc::new(SegmenterClient::new(session, &RunId::new(run)?, quick));
     bounded("waiting for the service", client.wait_present(Duration::from_secs(10))).await??;
 

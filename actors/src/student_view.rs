@@ -45,9 +45,8 @@ pub struct StudentViews {
     ground_truth: bool,
     /// Frames whose segmentation failed this step and were left with an empty mask.
     pub failed_masks: u64,
-    /// Steps whose whole mask request failed (timed out, refused, malformed reply).
-    pub lost_replies: u64,
-    /// Such steps in a row, up to now; 0 after any step that got its masks.
+    /// Steps in a row, up to now, whose whole mask request failed (timed out, refused, malformed
+    /// reply); 0 after any step that got its masks.
     pub consecutive_lost: u32,
 }
 
@@ -71,7 +70,6 @@ impl StudentViews {
             client: client.to_owned(),
             ground_truth,
             failed_masks: 0,
-            lost_replies: 0,
             consecutive_lost: 0,
         })
     }
@@ -152,7 +150,6 @@ impl StudentViews {
             cloud.apply_mask(&[]);
         }
         self.failed_masks += self.clouds.len() as u64;
-        self.lost_replies += 1;
         self.consecutive_lost += 1;
     }
 

@@ -4,7 +4,8 @@
 //! with MSE over truncated-BPTT windows.
 //!
 //! Read in this order: [`config`] (keys and the β schedule), [`episode`] (what an actor delivers),
-//! [`dataset`] (aggregation and eviction; [`snapshot`] keeps it across a resume), [`window`] (what one minibatch is), [`dagger`] (the update),
+//! [`dataset`] (aggregation and eviction; [`snapshot`] keeps it across a resume), [`window`]
+//! (what one minibatch is), [`dagger`] (the update),
 //! [`bench`] (throughput).
 pub mod bench;
 pub mod config;

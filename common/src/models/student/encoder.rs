@@ -26,9 +26,10 @@ pub struct CloudEncoder {
     pub num_points: i64,
     pub proprio_dim: i64,
     pub obs_clip: f64,
-    /// (x, y, z) ↦ (x, y, z − centre) / scale before the per-point MLP; the flag passes unchanged.
-    pub cloud_center: [f64; 3],
-    pub cloud_scale: f64,
+    /// (x, y, z) ↦ (x, y, z − centre) / scale before the per-point MLP, as `(p − shift) · mul`
+    /// over the 4 channels (the flag's entries are 0 and 1), built once on the network's device.
+    cloud_shift: Tensor,
+    cloud_mul: Tensor,
 }
 
 impl CloudEncoder {
@@ -40,6 +41,8 @@ impl CloudEncoder {
             width = w;
         }
         let fuse_in = 2 * cfg.point_feature_dim() + cfg.proprio_dim;
+        let [cx, cy, cz] = cfg.cloud_center;
+        let inv = 1.0 / cfg.cloud_scale;
         Ok(Self {
             point_layers,
             fuse: Mlp::new(fuse_in, &[], cfg.feature_dim, device)?,
@@ -47,8 +50,8 @@ impl CloudEncoder {
             num_points: cfg.num_points,
             proprio_dim: cfg.proprio_dim,
             obs_clip: cfg.obs_clip,
-            cloud_center: cfg.cloud_center,
-            cloud_scale: cfg.cloud_scale,
+            cloud_shift: Tensor::f_from_slice(&[cx as f32, cy as f32, cz as f32, 0.0])?.f_to(device)?,
+            cloud_mul: Tensor::f_from_slice(&[inv as f32, inv as f32, inv as f32, 1.0])?.f_to(device)?,
         })
     }
 
@@ -88,12 +91,7 @@ impl CloudEncoder {
 
     /// Clouds `[M, N, 4]` with their coordinates centred and scaled (the flag channel untouched).
     pub fn normalize_points(&self, points: &Tensor) -> Result<Tensor, ModelError> {
-        let [cx, cy, cz] = self.cloud_center;
-        let inv = 1.0 / self.cloud_scale;
-        let dev = points.device();
-        let shift = Tensor::f_from_slice(&[cx as f32, cy as f32, cz as f32, 0.0])?.f_to(dev)?;
-        let mul = Tensor::f_from_slice(&[inv as f32, inv as f32, inv as f32, 1.0])?.f_to(dev)?;
-        Ok(points.f_sub(&shift)?.f_mul(&mul)?)
+        Ok(points.f_sub(&self.cloud_shift)?.f_mul(&self.cloud_mul)?)
     }
 
     /// Step features `[.., F]` of proprio `[.., P]` and cloud `[.., N, 4]` (any equal leading dims).
