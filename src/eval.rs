@@ -12,7 +12,7 @@ use anyhow::Context;
 use promptpick_actors::objects::ObjectSet;
 use promptpick_actors::sim::{Shard, SimConfig, StepOutput, TEACHER_OBS_DIM};
 use promptpick_common::models::ActorCritic;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
 #[derive(Debug, Clone)]
@@ -25,7 +25,7 @@ pub struct EvalSpec {
     pub num_envs: usize,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObjectRow {
     pub name: String,
     pub episodes: u32,
@@ -33,7 +33,7 @@ pub struct ObjectRow {
     pub goal: f64,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalReport {
     pub episodes: usize,
     pub seeds: Vec<u64>,

@@ -24,10 +24,16 @@ use crate::eval::{EvalPolicy, write_actions};
 /// Where a frame's masks come from.
 pub type Segment<'a> = Box<dyn FnMut(Vec<FrameQuery>) -> anyhow::Result<MaskReply> + 'a>;
 
+/// Runs a student in the evaluation loop. Its segmentation service must not have seen another
+/// `StudentEval`'s streams: stream ids are counted per instance (`eval-0`, `eval-1`, … one per
+/// shard), which makes an evaluation's masks depend only on the command, not on what the process
+/// evaluated before — so a `report` cell equals the `eval` of the same cell.
 pub struct StudentEval<'a> {
     pub net: &'a StudentPolicy,
     camera: CameraConfig,
     segment: Segment<'a>,
+    /// Shards begun so far (names the next shard's streams).
+    shards_begun: u64,
     views: Option<StudentViews>,
     state: Option<StudentState>,
     cloud: Vec<f32>,
@@ -38,15 +44,17 @@ impl<'a> StudentEval<'a> {
     /// `camera.cloud_points` is set to the student's `num_points`.
     pub fn new(net: &'a StudentPolicy, camera: &CameraConfig, segment: Segment<'a>) -> Self {
         let camera = CameraConfig { cloud_points: net.config.num_points as usize, ..camera.clone() };
-        Self { net, camera, segment, views: None, state: None, cloud: Vec::new(), proprio: Vec::new() }
+        Self { net, camera, segment, shards_begun: 0, views: None, state: None, cloud: Vec::new(), proprio: Vec::new() }
     }
 }
 
 impl EvalPolicy for StudentEval<'_> {
     fn begin(&mut self, shard: &Shard) -> anyhow::Result<()> {
         let m = shard.num_envs();
-        // New stream ids per seed: the service must not track across shards.
-        let client = format!("eval-{}", unique_suffix());
+        // New stream ids per shard (seed): the service must not track across shards. The synthetic
+        // backend seeds each stream from its id, so the ids must not come from the clock.
+        let client = format!("eval-{}", self.shards_begun);
+        self.shards_begun += 1;
         // Frames carry the true instance ids: the synthetic backend derives its imperfect masks from
         // them (as in training, `student.send_ground_truth`); without them every mask came back empty.
         self.views = Some(StudentViews::new(&self.camera, m, &client, true)?);
@@ -83,16 +91,6 @@ impl EvalPolicy for StudentEval<'_> {
         }
         Ok(())
     }
-}
-
-/// A process-unique suffix for stream ids: a counter, so that every evaluation (seed, cell) of a
-/// process gets new streams the service never tracked, and the same command names them the same
-/// way on every run — the synthetic backend seeds each stream from its id, so a time-based name
-/// made student evaluations irreproducible.
-fn unique_suffix() -> String {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static NEXT: AtomicU64 = AtomicU64::new(0);
-    format!("{}", NEXT.fetch_add(1, Ordering::Relaxed))
 }
 
 /// `base` with the synthetic backend's miss rates (visible and occluded) multiplied by

@@ -8,6 +8,7 @@ pub mod eval_student;
 pub mod overrides;
 pub mod policy_serve;
 pub mod report;
+pub mod report_cache;
 pub mod robustness_study;
 pub mod roles;
 pub mod run_config;

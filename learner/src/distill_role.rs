@@ -127,8 +127,19 @@ pub async fn run(config: DistillLearnerConfig, shutdown: watch::Receiver<bool>) 
         _ => None,
     };
     let (mut dagger, mut version) = match resumed {
-        Some((path, found)) => {
+        Some((path, mut found)) => {
             tracing::info!(path = %path.display(), updates = found.dagger.updates, "resumed the student stage");
+            // The run's config.toml governs a resumed run (that is how a run is extended or its
+            // schedule changed); the checkpoint's copy only says what the updates so far used.
+            if found.dagger.config != config.dagger {
+                config.dagger.validate().map_err(|e| anyhow::anyhow!("resuming {}: {e}", path.display()))?;
+                tracing::info!(
+                    checkpoint = ?found.dagger.config,
+                    now = ?config.dagger,
+                    "the [dagger] settings differ from the checkpoint's: the run config's apply from here on"
+                );
+                found.dagger.config = config.dagger.clone();
+            }
             (found.dagger, found.version + 1)
         }
         None => (Dagger::new(StudentPolicy::new(&config.student, device, config.seed)?, config.dagger.clone())?, 1),
@@ -252,6 +263,7 @@ pub async fn run(config: DistillLearnerConfig, shutdown: watch::Receiver<bool>) 
             continue;
         }
         let update_started = Instant::now();
+        let learning_rate = dagger.learning_rate();
         let stats = match dagger.update(&dataset) {
             Ok(s) => s,
             Err(DistillError::NotEnoughData { .. }) => continue,
@@ -280,6 +292,7 @@ pub async fn run(config: DistillLearnerConfig, shutdown: watch::Receiver<bool>) 
             version,
             loss = record.stats.loss,
             beta = record.stats.beta,
+            learning_rate,
             actors_beta = chunk_beta_sum / chunks_seen.max(1) as f64,
             teacher_share = teacher_steps as f64 / new_steps.max(1) as f64,
             episodes = ended,
@@ -305,6 +318,7 @@ pub async fn run(config: DistillLearnerConfig, shutdown: watch::Receiver<bool>) 
                 ("imitation_loss".to_owned(), record.stats.loss),
                 ("grad_norm".to_owned(), record.stats.grad_norm),
                 ("beta".to_owned(), record.stats.beta),
+                ("learning_rate".to_owned(), learning_rate),
             ]),
             live_actors: actors_seen.len() as u32,
             mean_policy_lag: record.mean_policy_lag,

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use clap::Args;
 use promptpick::report::{ReportSpec, run_report};
 
-use super::sim::EvalBudgetArgs;
+use super::sim::{EvalBudgetArgs, SceneArg};
 
 #[derive(Args, Debug)]
 pub struct ReportCmd {
@@ -15,6 +15,9 @@ pub struct ReportCmd {
     pub budget: EvalBudgetArgs,
     #[arg(long, default_value = "report")]
     pub out: PathBuf,
+    /// The halves of Table I to fill (comma-separated); the other cells show "–".
+    #[arg(long, value_enum, value_delimiter = ',', default_values = ["tabletop", "bin"])]
+    pub scenes: Vec<SceneArg>,
 }
 
 pub fn report_cmd(cmd: ReportCmd) -> anyhow::Result<()> {
@@ -25,6 +28,7 @@ pub fn report_cmd(cmd: ReportCmd) -> anyhow::Result<()> {
         seeds: cmd.budget.seed_list(),
         envs: cmd.budget.envs,
         out: cmd.out,
+        scenes: cmd.scenes.into_iter().map(Into::into).collect(),
     };
     run_report(&spec)?;
     print!("{}", std::fs::read_to_string(spec.out.join("report.md"))?);

@@ -23,12 +23,18 @@ pub struct ContactReport {
     pub arm_penetrates: bool,
     /// The palm (or a kinematic finger link) penetrates the scenery.
     pub palm_penetrates: bool,
+    /// What presses on the table/bin with `table_force`: the role and index of the other collider
+    /// of that pair (for diagnosing support-contact terminations).
+    pub table_partner: Option<(Role, usize)>,
 }
 
 impl ContactReport {
     pub fn merge(&mut self, o: &ContactReport) {
         self.arm_force = self.arm_force.max(o.arm_force);
-        self.table_force = self.table_force.max(o.table_force);
+        if o.table_force > self.table_force {
+            self.table_force = o.table_force;
+            self.table_partner = o.table_partner;
+        }
         self.arm_penetrates |= o.arm_penetrates;
         self.palm_penetrates |= o.palm_penetrates;
     }
@@ -88,7 +94,7 @@ pub fn scan(world: &PhysicsWorld, dt: f32) -> ContactReport {
         let (Some(c1), Some(c2)) = (world.colliders.get(pair.collider1), world.colliders.get(pair.collider2)) else {
             continue;
         };
-        let (Some((r1, _)), Some((r2, _))) = (role_of(c1.user_data), role_of(c2.user_data)) else {
+        let (Some((r1, i1)), Some((r2, i2))) = (role_of(c1.user_data), role_of(c2.user_data)) else {
             continue;
         };
         let scenery = |r: Role| matches!(r, Role::Table | Role::Bin);
@@ -109,8 +115,9 @@ pub fn scan(world: &PhysicsWorld, dt: f32) -> ContactReport {
         if has(Role::ArmLink) {
             r.arm_force = r.arm_force.max(force);
         }
-        if touches_scenery {
-            r.table_force = r.table_force.max(force);
+        if touches_scenery && force > r.table_force {
+            r.table_force = force;
+            r.table_partner = Some(if scenery(r1) { (r2, i2) } else { (r1, i1) });
         }
     }
     r

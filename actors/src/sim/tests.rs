@@ -397,3 +397,66 @@ fn scene_geometry_lists_every_robot_link_and_object_part() {
     assert!(g.shapes.iter().any(|p| p.instance == target));
     assert!(g.shapes.iter().all(|p| p.pose.translation.vector.iter().all(|x| x.is_finite())));
 }
+
+/// Where the scripted grasp's bin episodes end by a support contact: the script's phase at that
+/// step and the colliders of the strongest pair touching the table or bin (the target, another
+/// object, a finger or the palm), for tuning the grasp:
+/// `CENSUS_EPISODES=2 cargo test -p promptpick-actors --release --lib support_contact_census -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn support_contact_census() {
+    use std::collections::BTreeMap;
+    let episodes: u64 = std::env::var("CENSUS_EPISODES").ok().and_then(|v| v.parse().ok()).unwrap_or(2);
+    let objects = Arc::new(crate::objects::load_builtin());
+    let names: Vec<String> = objects.split(crate::objects::Split::Train).iter().map(|o| o.name.clone()).collect();
+    let mut tally: BTreeMap<(String, String), u32> = BTreeMap::new();
+    let mut ends = [0u32; 4];
+    for name in &names {
+        let cfg = SimConfig {
+            object_filter: Some(name.clone()),
+            scene: SceneKind::Bin,
+            objects_per_env: 3,
+            ..SimConfig::default()
+        };
+        for seed in 0..episodes {
+            let mut s = match Shard::new(&cfg, objects.clone(), 1, 1000 + seed) {
+                Ok(s) => s,
+                Err(e) => panic!("{e}"),
+            };
+            let mut ctrl = scripted::ScriptedGrasp::default();
+            let mut a = [0.0f32; ACTION_DIM];
+            let mut out = StepOutput::default();
+            for _ in 0..200 {
+                let p = s.privileged(0);
+                ctrl.act(&p, &cfg, &mut a);
+                let phase = ctrl.phase_name();
+                let target = s.target_object(0);
+                s.step(&a, &mut out);
+                let Some(f) = out.finished.first() else { continue };
+                ends[match f.end {
+                    EpisodeEnd::TimeOut => 0,
+                    EpisodeEnd::ArmContact => 1,
+                    EpisodeEnd::TableContact => 2,
+                    EpisodeEnd::Unstable => 3,
+                }] += 1;
+                if f.end == EpisodeEnd::TableContact {
+                    // The env keeps the contact report of the step that ended the episode.
+                    let c = s.env(0).last_contacts;
+                    let what = match (c.palm_penetrates, c.table_partner) {
+                        (true, _) => "palm pushed in".to_owned(),
+                        (false, Some((world::Role::Object, i))) if i == target => "the target".to_owned(),
+                        (false, Some((world::Role::Object, _))) => "another object".to_owned(),
+                        (false, Some((role, _))) => format!("{role:?}"),
+                        (false, None) => "none".to_owned(),
+                    };
+                    *tally.entry((phase.to_owned(), what)).or_default() += 1;
+                }
+                break;
+            }
+        }
+    }
+    println!("ends (time-out, arm, support, unstable): {ends:?}");
+    for ((phase, what), n) in &tally {
+        println!("{n:4}  {phase:8}  {what}");
+    }
+}

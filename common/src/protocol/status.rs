@@ -81,7 +81,8 @@ pub struct LearnerProgress {
     /// Mean per-episode sum of each reward term, by name.
     pub reward_terms: BTreeMap<String, f64>,
     /// Optimisation statistics by name: PPO `policy_loss`, `value_loss`, `entropy`, `approx_kl`,
-    /// `learning_rate`, `clip_fraction`, `grad_norm`; DAgger `imitation_loss`.
+    /// `learning_rate`, `clip_fraction`, `grad_norm`; DAgger `imitation_loss`, `grad_norm`, `beta`,
+    /// `learning_rate`.
     pub losses: BTreeMap<String, f64>,
     pub live_actors: u32,
     /// Mean policy lag (learner version − chunk version) of the chunks used.

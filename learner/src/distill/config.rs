@@ -17,6 +17,12 @@ pub struct DaggerConfig {
     /// Minibatch gradient steps per update (each on freshly sampled windows).
     pub minibatches_per_update: usize,
     pub learning_rate: f64,
+    /// Update at which the learning rate starts to fall linearly towards `final_learning_rate`.
+    pub lr_decay_start: u64,
+    /// Updates the fall takes; 0 keeps `learning_rate` for the whole run.
+    pub lr_decay_updates: u64,
+    /// Learning rate once the decay is over.
+    pub final_learning_rate: f64,
     pub max_grad_norm: f64,
     pub adam_beta1: f64,
     pub adam_beta2: f64,
@@ -40,6 +46,9 @@ impl Default for DaggerConfig {
             windows_per_batch: 16,
             minibatches_per_update: 8,
             learning_rate: 5e-4,
+            lr_decay_start: 0,
+            lr_decay_updates: 0,
+            final_learning_rate: 5e-5,
             max_grad_norm: 1.0,
             adam_beta1: 0.9,
             adam_beta2: 0.999,
@@ -64,7 +73,11 @@ impl DaggerConfig {
         if self.minibatches_per_update == 0 {
             return Err("dagger: minibatches_per_update must be at least 1".into());
         }
-        let finite_pos = [("learning_rate", self.learning_rate), ("max_grad_norm", self.max_grad_norm)];
+        let finite_pos = [
+            ("learning_rate", self.learning_rate),
+            ("final_learning_rate", self.final_learning_rate),
+            ("max_grad_norm", self.max_grad_norm),
+        ];
         if let Some((k, v)) = finite_pos.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
             return Err(format!("dagger: {k} must be positive, got {v}"));
         }
@@ -80,6 +93,18 @@ impl DaggerConfig {
     pub fn span(&self) -> i64 {
         self.burn_in + self.window
     }
+}
+
+/// Learning rate of the update that follows `updates` updates: `learning_rate` until
+/// `lr_decay_start`, then linear to `final_learning_rate` over `lr_decay_updates`, then constant.
+/// Why: with an aggregated dataset each minibatch is a small noisy sample, and a falling step size
+/// lets the last updates average that noise out instead of following it.
+pub fn learning_rate_schedule(cfg: &DaggerConfig, updates: u64) -> f64 {
+    if cfg.lr_decay_updates == 0 || updates <= cfg.lr_decay_start {
+        return cfg.learning_rate;
+    }
+    let done = ((updates - cfg.lr_decay_start) as f64 / cfg.lr_decay_updates as f64).min(1.0);
+    cfg.learning_rate + (cfg.final_learning_rate - cfg.learning_rate) * done
 }
 
 /// β after `updates` updates: linear from `beta_start` to `beta_end` over `beta_warmup_updates`,

@@ -9,7 +9,7 @@ use tch::{Kind, Tensor};
 use promptpick_common::models::StudentPolicy;
 
 use super::DistillError;
-use super::config::{DaggerConfig, beta_schedule};
+use super::config::{DaggerConfig, beta_schedule, learning_rate_schedule};
 use super::dataset::EpisodeDataset;
 use super::episode::Episode;
 use super::window::{WindowBatch, sample_windows};
@@ -58,6 +58,11 @@ impl Dagger {
         beta_schedule(&self.config, self.updates)
     }
 
+    /// Step size of the next gradient step.
+    pub fn learning_rate(&self) -> f64 {
+        learning_rate_schedule(&self.config, self.updates)
+    }
+
     /// Folds the episode's proprioception into the normaliser, then stores the episode.
     pub fn ingest(&mut self, dataset: &mut EpisodeDataset, episode: Episode) -> Result<(), DistillError> {
         self.policy.encoder.proprio_norm.update(&episode.proprio)?;
@@ -100,7 +105,7 @@ impl Dagger {
         if !grad_norm.is_finite() {
             return Err(DistillError::NonFinite { what: "gradient norm", value: grad_norm });
         }
-        self.optimizer.step(&refs, self.config.learning_rate)?;
+        self.optimizer.step(&refs, self.learning_rate())?;
         Ok((value, grad_norm, count))
     }
 

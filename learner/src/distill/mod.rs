@@ -20,7 +20,7 @@ use thiserror::Error;
 use promptpick_common::models::ModelError;
 
 pub use bench::{StudentBench, StudentBenchSpec, run_student_bench};
-pub use config::{DaggerConfig, beta_schedule};
+pub use config::{DaggerConfig, beta_schedule, learning_rate_schedule};
 pub use dagger::{Dagger, DaggerStats};
 pub use dataset::EpisodeDataset;
 pub use episode::{Episode, EpisodeBuilder};

@@ -43,6 +43,26 @@ fn beta_falls_linearly_from_one_to_zero_over_the_warm_up_then_stays() {
 }
 
 #[test]
+fn the_learning_rate_holds_then_falls_linearly_to_its_final_value_then_stays() {
+    let constant = DaggerConfig::default();
+    assert_eq!(learning_rate_schedule(&constant, 10_000), constant.learning_rate);
+    let cfg = DaggerConfig {
+        learning_rate: 1e-3,
+        final_learning_rate: 1e-4,
+        lr_decay_start: 100,
+        lr_decay_updates: 50,
+        ..DaggerConfig::default()
+    };
+    assert_eq!(learning_rate_schedule(&cfg, 0), 1e-3);
+    assert_eq!(learning_rate_schedule(&cfg, 100), 1e-3);
+    assert!((learning_rate_schedule(&cfg, 125) - 5.5e-4).abs() < 1e-12);
+    assert!((learning_rate_schedule(&cfg, 150) - 1e-4).abs() < 1e-12);
+    assert!((learning_rate_schedule(&cfg, 10_000) - 1e-4).abs() < 1e-12);
+    let bad = DaggerConfig { final_learning_rate: 0.0, ..cfg };
+    assert!(bad.validate().is_err_and(|e| e.contains("final_learning_rate")));
+}
+
+#[test]
 fn the_dataset_drops_whole_oldest_episodes_past_its_step_capacity() -> Result<(), DistillError> {
     let mut data = EpisodeDataset::new(25);
     for (id, len) in [(0, 10), (1, 10), (2, 5)] {
