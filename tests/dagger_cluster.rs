@@ -48,7 +48,7 @@ async fn student_learner_and_actors_run_dagger_over_zenoh() -> TestResult {
         run_id: run.into(),
         transport: transport.clone(),
         student: student.clone(),
-        dagger,
+        dagger: dagger.clone(),
         steps_per_update: 120,
         max_updates: 6,
         run_dir: Some(dir.path().join("run")),
@@ -65,32 +65,36 @@ async fn student_learner_and_actors_run_dagger_over_zenoh() -> TestResult {
         .await
         .map_err(|e| format!("subscribing to learner status: {e}"))?;
     let (stop_tx, stop_rx) = watch::channel(false);
-    let learner = tokio::spawn(distill_role::run(learner_config, stop_rx.clone()));
-    let mut actors = Vec::new();
-    for k in 0..2u64 {
-        let config = DistillActorConfig {
-            run_id: run.into(),
-            actor_id: format!("actor-{k}"),
-            // One-second episodes so that whole episodes reach the dataset quickly.
-            sim: SimConfig { objects_per_env: 2, episode_seconds: 1.0, ..SimConfig::default() },
-            camera: CameraConfig { cloud_points: points as usize, ..CameraConfig::default() },
-            objects_file: None,
-            num_envs: 3,
-            rollout_steps: 10,
-            seed: 10 + k,
-            teacher: teacher_path.clone(),
-            beta_start: 1.0,
-            beta_end: 0.0,
-            beta_warmup_updates: 2,
-            send_ground_truth: true,
-            chunks_per_version: 0,
-            version_wait_s: 30.0,
-            segmenter: ClientConfig::default(),
-            transport: transport.clone(),
-            torch_threads: 1,
-        };
-        actors.push(tokio::spawn(distill_run::run(config, stop_rx.clone())));
-    }
+    let learner = tokio::spawn(distill_role::run(learner_config.clone(), stop_rx.clone()));
+    let spawn_actors = |stop_rx: watch::Receiver<bool>| {
+        let mut actors = Vec::new();
+        for k in 0..2u64 {
+            let config = DistillActorConfig {
+                run_id: run.into(),
+                actor_id: format!("actor-{k}"),
+                // One-second episodes so that whole episodes reach the dataset quickly.
+                sim: SimConfig { objects_per_env: 2, episode_seconds: 1.0, ..SimConfig::default() },
+                camera: CameraConfig { cloud_points: points as usize, ..CameraConfig::default() },
+                objects_file: None,
+                num_envs: 3,
+                rollout_steps: 10,
+                seed: 10 + k,
+                teacher: teacher_path.clone(),
+                beta_start: 1.0,
+                beta_end: 0.0,
+                beta_warmup_updates: 2,
+                send_ground_truth: true,
+                chunks_per_version: 0,
+                version_wait_s: 30.0,
+                segmenter: ClientConfig::default(),
+                transport: transport.clone(),
+                torch_threads: 1,
+            };
+            actors.push(tokio::spawn(distill_run::run(config, stop_rx.clone())));
+        }
+        actors
+    };
+    let actors = spawn_actors(stop_rx.clone());
     let records = match tokio::time::timeout(Duration::from_secs(240), learner).await {
         Ok(r) => r??,
         Err(_) => {
@@ -156,6 +160,27 @@ async fn student_learner_and_actors_run_dagger_over_zenoh() -> TestResult {
         iterations.windows(2).all(|w| w[0] < w[1]) && iterations.iter().all(|&i| (1..=6).contains(&i)),
         "{iterations:?}"
     );
+
+    // Resumed with a changed schedule in the run config (how a run is extended): the learner
+    // continues from update 6 with the new [dagger] settings, and its checkpoints carry them.
+    let decaying = DaggerConfig { lr_decay_start: 6, lr_decay_updates: 2, final_learning_rate: 1e-4, ..dagger };
+    let resumed_config =
+        DistillLearnerConfig { dagger: decaying.clone(), max_updates: 9, resume: true, ..learner_config };
+    let (_stop_tx2, stop_rx2) = watch::channel(false);
+    let learner = tokio::spawn(distill_role::run(resumed_config, stop_rx2.clone()));
+    let actors = spawn_actors(stop_rx2);
+    let records =
+        tokio::time::timeout(Duration::from_secs(240), learner).await.map_err(|_| "resumed learner hung")???;
+    for a in actors {
+        tokio::time::timeout(Duration::from_secs(30), a).await???;
+    }
+    let versions: Vec<u64> = records.iter().map(|r| r.version).collect();
+    assert!(versions.len() == 3 && versions[0] > 7 && versions.windows(2).all(|w| w[1] == w[0] + 1), "{versions:?}");
+    let (_, after) =
+        promptpick_learner::checkpoint::latest_valid_student(&ckpts, tch::Device::Cpu)?.ok_or("no checkpoint")?;
+    assert_eq!(after.dagger.updates, 9);
+    assert_eq!(after.dagger.config, decaying, "the run config's [dagger] settings govern the resumed run");
+    assert!((after.dagger.learning_rate() - 1e-4).abs() < 1e-12);
     let _ = watcher.close().await;
     lo.stop().await;
     Ok(())

@@ -43,7 +43,18 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
                 tracing::warn!(path = %path.display(), error = %why, "refused a checkpoint; using an older one");
             }
             tracing::info!(path = %found.path.display(), iteration = found.checkpoint.iteration, "resumed");
-            (found.checkpoint.ppo, found.checkpoint.iteration)
+            let mut ppo = found.checkpoint.ppo;
+            // The run's config.toml governs a resumed run (how a run is extended or re-tuned); the
+            // checkpoint keeps the state the schedule moved (the adaptive learning rate).
+            if ppo.config != ppo_config {
+                tracing::info!(
+                    checkpoint = ?ppo.config,
+                    now = ?ppo_config,
+                    "the [ppo] settings differ from the checkpoint's: the run config's apply from here on"
+                );
+                ppo.config = ppo_config.clone();
+            }
+            (ppo, found.checkpoint.iteration)
         }
         None => {
             let policy = ActorCritic::new(&config.model, device, config.seed as i64)?;
