@@ -227,8 +227,14 @@ pub async fn train(args: TrainArgs, mut shutdown: watch::Receiver<bool>) -> anyh
                         None => None,
                     };
                     if let Some(code) = exited {
-                        tracing::warn!(actor = %specs[i].name, %code, "actor exited");
                         *slot = None;
+                        if code.success() {
+                            // An actor exits cleanly only when the learner ended the run (its Stop
+                            // arrives while the learner still writes its last checkpoint).
+                            tracing::info!(actor = %specs[i].name, "actor finished: the learner ended the run");
+                            continue;
+                        }
+                        tracing::warn!(actor = %specs[i].name, %code, "actor exited");
                         crash_times[i].push(std::time::Instant::now());
                         crash_times[i].retain(|t| t.elapsed() < CRASH_WINDOW);
                         if crash_times[i].len() > MAX_CRASHES_IN_WINDOW {
