@@ -123,6 +123,8 @@ pub fn run_context_study(spec: &ContextStudySpec) -> anyhow::Result<Vec<ContextR
     let dagger_cfg = DaggerConfig { beta_start: 1.0, beta_end: 1.0, seed: spec.seed, ..DaggerConfig::default() };
     let held_out_batch =
         sample_windows(&test_set, dagger_cfg.window, dagger_cfg.burn_in, 64, &mut Shuffler::new(spec.seed ^ 0x5eed))?;
+    let data =
+        DataSummary { train_steps: train_set.steps(), test_steps: test_set.steps(), collect_s, mean_length, longest };
     let mut rows = Vec::new();
     for &context in &spec.contexts {
         let clock = Instant::now();
@@ -137,10 +139,9 @@ pub fn run_context_study(spec: &ContextStudySpec) -> anyhow::Result<Vec<ContextR
         let row = ContextRow { context, train_loss, held_out_loss, seconds: clock.elapsed().as_secs_f64() };
         tracing::info!(context, train_loss, held_out_loss, seconds = row.seconds, "context study");
         rows.push(row);
+        // Written after every context: a study stopped part-way still leaves the rows it finished.
+        write_outputs(spec, &rows, &data)?;
     }
-    let data =
-        DataSummary { train_steps: train_set.steps(), test_steps: test_set.steps(), collect_s, mean_length, longest };
-    write_outputs(spec, &rows, &data)?;
     Ok(rows)
 }
 
