@@ -40,6 +40,13 @@ const FINGER_CURL: f32 = 0.3;
 /// Objects lower than this are pinched at the fingertips (hand-frame depth `PINCH_DEPTH`).
 const PINCH_HEIGHT: f32 = 0.045;
 const PINCH_DEPTH: f32 = 0.2;
+/// In the bin the yaw is chosen again on this approach step, once the open fingers have settled,
+/// from where they actually are in the hand frame.
+const BIN_REPLAN_STEP: u32 = 5;
+/// Yaws whose grasp width exceeds the narrowest by more than this are not considered in the bin.
+const BIN_WIDTH_SLACK: f32 = 0.012;
+/// Wall clearance of the open hand that counts as enough, metres.
+const BIN_CLEAR_ENOUGH: f32 = 0.02;
 
 /// Per-env state of the scripted controller.
 #[derive(Clone, Debug)]
@@ -76,21 +83,66 @@ fn down_rotation(psi: f32) -> Rotation3<f32> {
     Rotation3::from_matrix_unchecked(m)
 }
 
+/// Horizontal extent of the box `corners` along the direction of yaw `psi`.
+fn span_along(corners: &[Vector3<f32>; 8], psi: f32) -> f32 {
+    let d = Vector3::new(psi.cos(), psi.sin(), 0.0);
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for c in corners {
+        let p = c.dot(&d);
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    hi - lo
+}
+
+/// `x` wrapped into [−π, π).
+fn wrap_angle(x: f32) -> f32 {
+    (x + std::f32::consts::PI).rem_euclid(2.0 * std::f32::consts::PI) - std::f32::consts::PI
+}
+
+/// Hand-frame y of the grasp point for a target `width` wide: its far side touches the thumb jaw.
+fn grasp_offset_y(width: f32) -> f32 {
+    (hand::FINGER_JAW_Y + 0.5 * width + 0.02).min(0.085)
+}
+
+/// Points of the open hand in the hand frame with their radii: the fingertips where they are now
+/// and the palm's bottom corners.
+fn open_hand_footprint(s: &PrivilegedState) -> Vec<(Vector3<f32>, f32)> {
+    let to_hand = s.flange.inverse();
+    let mut footprint: Vec<(Vector3<f32>, f32)> =
+        s.fingertips.iter().map(|t| ((to_hand * nalgebra::Point3::from(*t)).coords, hand::FINGER_RADIUS)).collect();
+    let palm_bottom = hand::PALM_CENTER.z + hand::PALM_HALF.z;
+    for (sx, sy) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
+        footprint.push((Vector3::new(sx * hand::PALM_HALF.x, sy * hand::PALM_HALF.y, palm_bottom), 0.0));
+    }
+    footprint
+}
+
+/// Smallest horizontal distance from the `footprint` to the bin's inner walls (negative: over or
+/// beyond a wall) with the hand at yaw `psi` and its `hand_point` on `grasp`.
+fn wall_clearance(footprint: &[(Vector3<f32>, f32)], grasp: &Vector3<f32>, hand_point: &Vector3<f32>, psi: f32) -> f32 {
+    let [cx, cy] = world::BIN_CENTER;
+    let [hx, hy] = world::BIN_INNER_HALF;
+    let rot = down_rotation(psi);
+    let origin = grasp - rot * hand_point;
+    footprint
+        .iter()
+        .map(|(p, r)| {
+            let w = origin + rot * p;
+            (hx - (w.x - cx).abs()).min(hy - (w.y - cy).abs()) - r
+        })
+        .fold(f32::INFINITY, f32::min)
+}
+
 /// Yaw of the hand's grasp axis that spans the target's narrowest horizontal width, picking of
 /// the two opposite directions the one nearer the current hand yaw.
 fn grasp_yaw(s: &PrivilegedState) -> (f32, f32) {
     let mut best = (f32::INFINITY, 0.0f32);
     for k in 0..60 {
         let psi = k as f32 * std::f32::consts::PI / 60.0;
-        let d = Vector3::new(psi.cos(), psi.sin(), 0.0);
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for c in &s.target_corners {
-            let p = c.dot(&d);
-            lo = lo.min(p);
-            hi = hi.max(p);
-        }
-        if hi - lo < best.0 - 1e-4 {
-            best = (hi - lo, psi);
+        let width = span_along(&s.target_corners, psi);
+        if width < best.0 - 1e-4 {
+            best = (width, psi);
         }
     }
     let a = best.1;
@@ -104,8 +156,7 @@ fn grasp_yaw(s: &PrivilegedState) -> (f32, f32) {
     } else {
         let hand_y = s.flange.rotation * Vector3::y();
         let current = hand_y.y.atan2(hand_y.x);
-        let wrap = |x: f32| (x + std::f32::consts::PI).rem_euclid(2.0 * std::f32::consts::PI) - std::f32::consts::PI;
-        if wrap(a - current).abs() <= wrap(b - current).abs() { a } else { b }
+        if wrap_angle(a - current).abs() <= wrap_angle(b - current).abs() { a } else { b }
     };
     (yaw, best.0)
 }
@@ -116,7 +167,7 @@ impl ScriptedGrasp {
         let c = s.target_center;
         let (yaw, width) = grasp_yaw(s);
         self.yaw = yaw;
-        let y = (hand::FINGER_JAW_Y + 0.5 * width + 0.02).min(0.085);
+        let y = grasp_offset_y(width);
         // Low objects are pinched at the fingertips, the rest held in the middle of the fingers.
         let (hz, z) = if top - s.support_height < PINCH_HEIGHT {
             (PINCH_DEPTH, c.z.max(s.support_height + 0.006))
@@ -128,6 +179,37 @@ impl ScriptedGrasp {
         self.top = top;
 
         self.planned = true;
+    }
+
+    /// In the bin, a finger or the palm striking a wall's top while descending ended ~half of the
+    /// episodes (a census of the support contacts: the tip 10–14 cm above the floor, at or beyond the
+    /// inner wall plane). Choose, among the yaws that grasp the target about as narrowly as the
+    /// narrowest, the one that keeps the open hand's footprint furthest inside the walls.
+    fn replan_yaw_for_walls(&mut self, s: &PrivilegedState) {
+        let footprint = open_hand_footprint(s);
+        let widths: Vec<(f32, f32)> = (0..120)
+            .map(|k| {
+                let psi = k as f32 * std::f32::consts::PI / 60.0;
+                (psi, span_along(&s.target_corners, psi))
+            })
+            .collect();
+        let narrowest = widths.iter().map(|w| w.1).fold(f32::INFINITY, f32::min);
+        let mut best: Option<(f32, f32, f32)> = None;
+        for &(psi, width) in widths.iter().filter(|w| w.1 <= narrowest + BIN_WIDTH_SLACK) {
+            let hand_point = Vector3::new(self.hand_point.x, grasp_offset_y(width), self.hand_point.z);
+            // Clearance beyond `BIN_CLEAR_ENOUGH` buys nothing: then the narrower grasp wins, and
+            // between equals the yaw nearer the planned one (no needless half turn of the wrist).
+            let gap = wall_clearance(&footprint, &self.grasp, &hand_point, psi).min(BIN_CLEAR_ENOUGH);
+            let turn = wrap_angle(psi - self.yaw).abs() / std::f32::consts::PI;
+            let score = gap - 0.25 * (width - narrowest) - 1e-3 * turn;
+            if best.is_none_or(|b| score > b.0) {
+                best = Some((score, psi, width));
+            }
+        }
+        if let Some((_, psi, width)) = best {
+            self.yaw = psi;
+            self.hand_point.y = grasp_offset_y(width);
+        }
     }
 
     fn goto(&mut self, phase: Phase) {
@@ -151,6 +233,9 @@ impl ScriptedGrasp {
         if !self.planned || s.steps == 0 {
             *self = Self::default();
             self.plan(s);
+        }
+        if s.in_bin && self.phase == Phase::Approach && self.phase_steps == BIN_REPLAN_STEP {
+            self.replan_yaw_for_walls(s);
         }
         let gp = (s.flange * nalgebra::Point3::from(self.hand_point)).coords;
         let top_clear = Vector3::new(
@@ -351,3 +436,7 @@ pub fn run_scripted(
         ends: tally.ends,
     })
 }
+
+#[cfg(test)]
+#[path = "scripted_tests.rs"]
+mod tests;

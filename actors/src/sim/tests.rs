@@ -449,6 +449,22 @@ fn support_contact_census() {
                         (false, Some((role, _))) => format!("{role:?}"),
                         (false, None) => "none".to_owned(),
                     };
+                    if what == "Finger" {
+                        // Where the hand was on the step before: which support part a finger reached.
+                        let [cx, cy] = world::BIN_CENTER;
+                        let [hx, hy] = world::BIN_INNER_HALF;
+                        let wall_gap = |v: &nalgebra::Vector3<f32>| (hx - (v.x - cx).abs()).min(hy - (v.y - cy).abs());
+                        let tip_floor =
+                            p.fingertips.iter().map(|t| t.z - p.support_height).fold(f32::INFINITY, f32::min);
+                        let tip_wall = p.fingertips.iter().map(wall_gap).fold(f32::INFINITY, f32::min);
+                        let top = p.target_corners.iter().map(|c| c.z).fold(f32::NEG_INFINITY, f32::max);
+                        println!(
+                            "{phase:8} {name:24} tip above floor {tip_floor:.3}  tip to wall {tip_wall:.3}  \
+                             target top {:.3}  target to wall {:.3}",
+                            top - p.support_height,
+                            wall_gap(&p.target_center)
+                        );
+                    }
                     *tally.entry((phase.to_owned(), what)).or_default() += 1;
                 }
                 break;

@@ -1,0 +1,73 @@
+//! The scripted grasp's bin-wall yaw choice on hand-built situations.
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+
+use super::*;
+use crate::sim::config::SceneKind;
+
+/// A bin env's privileged state with its target replaced by an axis-aligned box of half extents
+/// `half` centred at (`x`, `y`) on the bin floor.
+fn bin_state_with_box(x: f32, y: f32, half: [f32; 3]) -> PrivilegedState {
+    let cfg = SimConfig { scene: SceneKind::Bin, objects_per_env: 1, ..SimConfig::default() };
+    let shard = match Shard::new(&cfg, Arc::new(crate::objects::load_builtin()), 1, 3) {
+        Ok(s) => s,
+        Err(e) => panic!("bin shard: {e}"),
+    };
+    let mut s = shard.privileged(0);
+    let z = s.support_height + half[2];
+    s.target_center = Vector3::new(x, y, z);
+    for (i, c) in s.target_corners.iter_mut().enumerate() {
+        let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
+        *c = Vector3::new(x + sign(1) * half[0], y + sign(2) * half[1], z + sign(4) * half[2]);
+    }
+    s
+}
+
+#[test]
+fn wall_clearance_measures_the_distance_to_the_nearest_inner_wall() {
+    let [cx, cy] = world::BIN_CENTER;
+    let [hx, hy] = world::BIN_INNER_HALF;
+    let at_origin = [(Vector3::zeros(), 0.0)];
+    // Hand point at the origin of the hand frame: the footprint point lands on the grasp itself.
+    let centre = Vector3::new(cx, cy, 0.1);
+    assert!((wall_clearance(&at_origin, &centre, &Vector3::zeros(), 0.3) - hx.min(hy)).abs() < 1e-6);
+    let beyond = Vector3::new(cx + hx + 0.01, cy, 0.1);
+    assert!((wall_clearance(&at_origin, &beyond, &Vector3::zeros(), 0.0) + 0.01).abs() < 1e-6);
+    // A radius eats into the clearance.
+    let fat = [(Vector3::zeros(), 0.02)];
+    assert!((wall_clearance(&fat, &centre, &Vector3::zeros(), 0.0) - (hx.min(hy) - 0.02)).abs() < 1e-6);
+}
+
+#[test]
+fn near_a_wall_the_replanned_yaw_keeps_the_open_hand_inside_the_bin() {
+    let [cx, cy] = world::BIN_CENTER;
+    let [_, hy] = world::BIN_INNER_HALF;
+    // A 6 cm cube whose centre is 4.5 cm from the +y wall (as the cans and fruit of the census were).
+    let s = bin_state_with_box(cx + 0.03, cy + hy - 0.045, [0.03, 0.03, 0.03]);
+    let mut g = ScriptedGrasp::default();
+    g.plan(&s);
+    let footprint = open_hand_footprint(&s);
+    let before = wall_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw);
+    g.replan_yaw_for_walls(&s);
+    let after = wall_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw);
+    // The plan-time yaw (thumb towards the bin's middle) puts the finger jaw over the wall ...
+    assert!(before < 0.0, "the situation no longer tests anything: plan-time clearance {before}");
+    // ... the replanned one keeps every fingertip and the palm at least a centimetre inside.
+    assert!(after > 0.01, "the open hand still reaches over a wall: clearance {after} (before {before})");
+    // Still a narrow grasp of the cube: the chosen axis is within the slack of its 6 cm width.
+    let width = span_along(&s.target_corners, g.yaw);
+    assert!(width <= 0.06 + BIN_WIDTH_SLACK + 1e-4, "grasp width {width}");
+}
+
+#[test]
+fn in_the_middle_of_the_bin_the_narrowest_grasp_wins() {
+    let [cx, cy] = world::BIN_CENTER;
+    // A 3 × 8 cm box: the narrow axis is world x, far from every wall.
+    let s = bin_state_with_box(cx, cy, [0.015, 0.04, 0.03]);
+    let mut g = ScriptedGrasp::default();
+    g.plan(&s);
+    g.replan_yaw_for_walls(&s);
+    let width = span_along(&s.target_corners, g.yaw);
+    assert!((width - 0.03).abs() < 2e-3, "grasp width {width}, yaw {}", g.yaw);
+}
