@@ -121,15 +121,13 @@ fn open_hand_footprint(s: &PrivilegedState) -> Vec<(Vector3<f32>, f32)> {
 /// Smallest horizontal distance from the `footprint` to the bin's inner walls (negative: over or
 /// beyond a wall) with the hand at yaw `psi` and its `hand_point` on `grasp`.
 fn wall_clearance(footprint: &[(Vector3<f32>, f32)], grasp: &Vector3<f32>, hand_point: &Vector3<f32>, psi: f32) -> f32 {
-    let [cx, cy] = world::BIN_CENTER;
-    let [hx, hy] = world::BIN_INNER_HALF;
     let rot = down_rotation(psi);
     let origin = grasp - rot * hand_point;
     footprint
         .iter()
         .map(|(p, r)| {
             let w = origin + rot * p;
-            (hx - (w.x - cx).abs()).min(hy - (w.y - cy).abs()) - r
+            world::bin_wall_gap(w.x, w.y) - r
         })
         .fold(f32::INFINITY, f32::min)
 }

@@ -451,9 +451,7 @@ fn support_contact_census() {
                     };
                     if what == "Finger" {
                         // Where the hand was on the step before: which support part a finger reached.
-                        let [cx, cy] = world::BIN_CENTER;
-                        let [hx, hy] = world::BIN_INNER_HALF;
-                        let wall_gap = |v: &nalgebra::Vector3<f32>| (hx - (v.x - cx).abs()).min(hy - (v.y - cy).abs());
+                        let wall_gap = |v: &nalgebra::Vector3<f32>| world::bin_wall_gap(v.x, v.y);
                         let tip_floor =
                             p.fingertips.iter().map(|t| t.z - p.support_height).fold(f32::INFINITY, f32::min);
                         let tip_wall = p.fingertips.iter().map(wall_gap).fold(f32::INFINITY, f32::min);

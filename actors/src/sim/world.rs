@@ -73,6 +73,12 @@ pub const BIN_WALL: f32 = 0.01;
 pub const BIN_FLOOR: f32 = 0.01;
 pub const BIN_COLOR: [u8; 3] = [60, 90, 160];
 
+/// Horizontal distance from the point (`x`, `y`) to the nearest inner wall of the bin; negative
+/// over or beyond a wall.
+pub fn bin_wall_gap(x: f32, y: f32) -> f32 {
+    (BIN_INNER_HALF[0] - (x - BIN_CENTER[0]).abs()).min(BIN_INNER_HALF[1] - (y - BIN_CENTER[1]).abs())
+}
+
 /// Workspace in front of the robot where objects and goals are placed.
 pub const WORK_X: [f32; 2] = [0.3, 0.75];
 pub const WORK_Y: [f32; 2] = [-0.3, 0.3];
