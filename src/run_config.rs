@@ -26,6 +26,8 @@ const BUILTIN_PRESETS: &[(&str, &str)] = &[
     ("bin", include_str!("../configs/bin.toml")),
     ("smoke-student", include_str!("../configs/smoke-student.toml")),
     ("tabletop-1-student", include_str!("../configs/tabletop-1-student.toml")),
+    ("tabletop-student", include_str!("../configs/tabletop-student.toml")),
+    ("bin-student", include_str!("../configs/bin-student.toml")),
 ];
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -47,6 +47,14 @@ const BIN_REPLAN_STEP: u32 = 5;
 const BIN_WIDTH_SLACK: f32 = 0.012;
 /// Wall clearance of the open hand that counts as enough, metres.
 const BIN_CLEAR_ENOUGH: f32 = 0.02;
+/// Shifts of the grasp point along the finger row (hand +x, towards the index finger) the bin replan
+/// may use: the target then sits under the index finger instead of the middle one, which takes the
+/// hand's far edge ~2 cm further from a wall beside a small item. The thumb follows the shift by
+/// opening its opposition a little (`thumb_opposition_for`), so it still meets the target.
+const BIN_ROW_SHIFTS: [f32; 3] = [0.0, 0.009, 0.018];
+/// Score cost of a shift along the finger row, per metre: a shift must buy more clearance than this
+/// fraction of itself (an off-centre squeeze tilts the object).
+const BIN_SHIFT_COST: f32 = 0.3;
 
 /// Per-env state of the scripted controller.
 #[derive(Clone, Debug)]
@@ -59,6 +67,9 @@ pub struct ScriptedGrasp {
     /// side touches the thumb jaw.
     hand_point: Vector3<f32>,
     top: f32,
+    /// Thumb opposition servo value: 1 swings the thumb fully opposite the middle finger, less
+    /// leaves it towards the index finger (see `BIN_ROW_SHIFTS`).
+    opposition: f32,
     planned: bool,
 }
 
@@ -71,6 +82,7 @@ impl Default for ScriptedGrasp {
             grasp: Vector3::zeros(),
             hand_point: Vector3::zeros(),
             top: 0.0,
+            opposition: 1.0,
             planned: false,
         }
     }
@@ -103,6 +115,30 @@ fn wrap_angle(x: f32) -> f32 {
 /// Hand-frame y of the grasp point for a target `width` wide: its far side touches the thumb jaw.
 fn grasp_offset_y(width: f32) -> f32 {
     (hand::FINGER_JAW_Y + 0.5 * width + 0.02).min(0.085)
+}
+
+/// Thumb opposition servo value that puts the opposed thumb `shift` further along the finger row
+/// (hand +x) than the fully opposed thumb, and the opposition angle's change that brings.
+fn thumb_opposition_for(shift: f32) -> (f32, f32) {
+    let opposition = &hand::JOINTS[0];
+    let reach = opposition.link_length;
+    let angle = (shift / reach).clamp(-1.0, 1.0).acos();
+    let servo = (angle - opposition.open) / (opposition.closed - opposition.open);
+    (servo.clamp(0.0, 1.0), angle - opposition.closed)
+}
+
+/// `footprint` (see `open_hand_footprint`) with the thumb's tip swung by `delta` about the
+/// opposition joint's axis (hand z through its anchor).
+fn with_thumb_swung(footprint: &[(Vector3<f32>, f32)], delta: f32) -> Vec<(Vector3<f32>, f32)> {
+    let anchor = hand::JOINTS[0].anchor;
+    let (s, c) = delta.sin_cos();
+    let mut out = footprint.to_vec();
+    if let Some((tip, _)) = out.first_mut() {
+        let (dx, dy) = (tip.x - anchor.x, tip.y - anchor.y);
+        tip.x = anchor.x + c * dx - s * dy;
+        tip.y = anchor.y + s * dx + c * dy;
+    }
+    out
 }
 
 /// Points of the open hand in the hand frame with their radii: the fingertips where they are now
@@ -182,8 +218,9 @@ impl ScriptedGrasp {
     /// In the bin, a finger or the palm striking a wall's top while descending ended ~half of the
     /// episodes (a census of the support contacts: the tip 10–14 cm above the floor, at or beyond the
     /// inner wall plane). Choose, among the yaws that grasp the target about as narrowly as the
-    /// narrowest, the one that keeps the open hand's footprint furthest inside the walls.
-    fn replan_yaw_for_walls(&mut self, s: &PrivilegedState) {
+    /// narrowest and the grasp points along the finger row, the pair that keeps the open hand's
+    /// footprint furthest inside the walls.
+    fn replan_for_walls(&mut self, s: &PrivilegedState) {
         let footprint = open_hand_footprint(s);
         let widths: Vec<(f32, f32)> = (0..120)
             .map(|k| {
@@ -192,21 +229,33 @@ impl ScriptedGrasp {
             })
             .collect();
         let narrowest = widths.iter().map(|w| w.1).fold(f32::INFINITY, f32::min);
-        let mut best: Option<(f32, f32, f32)> = None;
+        // Per shift along the finger row: the thumb servo that follows it and the footprint then.
+        let shifted: Vec<(f32, (f32, Vec<(Vector3<f32>, f32)>))> = BIN_ROW_SHIFTS
+            .iter()
+            .map(|&shift| {
+                let (opposition, delta) = thumb_opposition_for(shift);
+                (shift, (opposition, with_thumb_swung(&footprint, delta)))
+            })
+            .collect();
+        let mut best: Option<(f32, f32, Vector3<f32>, f32)> = None;
         for &(psi, width) in widths.iter().filter(|w| w.1 <= narrowest + BIN_WIDTH_SLACK) {
-            let hand_point = Vector3::new(self.hand_point.x, grasp_offset_y(width), self.hand_point.z);
-            // Clearance beyond `BIN_CLEAR_ENOUGH` buys nothing: then the narrower grasp wins, and
-            // between equals the yaw nearer the planned one (no needless half turn of the wrist).
-            let gap = wall_clearance(&footprint, &self.grasp, &hand_point, psi).min(BIN_CLEAR_ENOUGH);
-            let turn = wrap_angle(psi - self.yaw).abs() / std::f32::consts::PI;
-            let score = gap - 0.25 * (width - narrowest) - 1e-3 * turn;
-            if best.is_none_or(|b| score > b.0) {
-                best = Some((score, psi, width));
+            for (shift, (opposition, swing)) in &shifted {
+                let (shift, opposition) = (*shift, *opposition);
+                let hand_point = Vector3::new(hand::GRASP_POINT.x + shift, grasp_offset_y(width), self.hand_point.z);
+                // Clearance beyond `BIN_CLEAR_ENOUGH` buys nothing: then the narrower, centred grasp
+                // wins, and between equals the yaw nearer the planned one (no needless half turn).
+                let gap = wall_clearance(swing, &self.grasp, &hand_point, psi).min(BIN_CLEAR_ENOUGH);
+                let turn = wrap_angle(psi - self.yaw).abs() / std::f32::consts::PI;
+                let score = gap - 0.25 * (width - narrowest) - BIN_SHIFT_COST * shift - 1e-3 * turn;
+                if best.is_none_or(|b| score > b.0) {
+                    best = Some((score, psi, hand_point, opposition));
+                }
             }
         }
-        if let Some((_, psi, width)) = best {
+        if let Some((_, psi, hand_point, opposition)) = best {
             self.yaw = psi;
-            self.hand_point.y = grasp_offset_y(width);
+            self.hand_point = hand_point;
+            self.opposition = opposition;
         }
     }
 
@@ -233,7 +282,7 @@ impl ScriptedGrasp {
             self.plan(s);
         }
         if s.in_bin && self.phase == Phase::Approach && self.phase_steps == BIN_REPLAN_STEP {
-            self.replan_yaw_for_walls(s);
+            self.replan_for_walls(s);
         }
         let gp = (s.flange * nalgebra::Point3::from(self.hand_point)).coords;
         let top_clear = Vector3::new(
@@ -298,7 +347,9 @@ impl ScriptedGrasp {
         // The straight fingers are the jaw; the thumb squeezes the object against them, then the
         // fingers curl a little to hook around it.
         let curl = if self.phase == Phase::Close && self.phase_steps < 4 { 0.0 } else { FINGER_CURL };
-        let servos: [f32; NUM_SERVOS] = if close { [1.0, 1.0, curl, curl, curl] } else { [1.0, 0.0, 0.0, 0.0, 0.0] };
+        let thumb = self.opposition;
+        let servos: [f32; NUM_SERVOS] =
+            if close { [thumb, 1.0, curl, curl, curl] } else { [thumb, 0.0, 0.0, 0.0, 0.0] };
         for k in 0..NUM_SERVOS {
             out[6 + k] = 2.0 * servos[k] - 1.0;
         }

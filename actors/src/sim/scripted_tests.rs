@@ -49,7 +49,7 @@ fn near_a_wall_the_replanned_yaw_keeps_the_open_hand_inside_the_bin() {
     g.plan(&s);
     let footprint = open_hand_footprint(&s);
     let before = wall_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw);
-    g.replan_yaw_for_walls(&s);
+    g.replan_for_walls(&s);
     let after = wall_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw);
     // The plan-time yaw (thumb towards the bin's middle) puts the finger jaw over the wall ...
     assert!(before < 0.0, "the situation no longer tests anything: plan-time clearance {before}");
@@ -67,7 +67,27 @@ fn in_the_middle_of_the_bin_the_narrowest_grasp_wins() {
     let s = bin_state_with_box(cx, cy, [0.015, 0.04, 0.03]);
     let mut g = ScriptedGrasp::default();
     g.plan(&s);
-    g.replan_yaw_for_walls(&s);
+    g.replan_for_walls(&s);
     let width = span_along(&s.target_corners, g.yaw);
     assert!((width - 0.03).abs() < 2e-3, "grasp width {width}, yaw {}", g.yaw);
+}
+
+#[test]
+fn the_thumb_follows_a_shift_along_the_finger_row() {
+    // No shift: the thumb stays fully opposed and the footprint unchanged.
+    let (servo, delta) = thumb_opposition_for(0.0);
+    assert!((servo - 1.0).abs() < 1e-6 && delta.abs() < 1e-6, "servo {servo}, delta {delta}");
+    // The fully opposed metacarpal's end, swung for a 1.8 cm shift, lands 1.8 cm along the row.
+    let anchor = hand::JOINTS[0].anchor;
+    let reach = hand::JOINTS[0].link_length;
+    let end = [(Vector3::new(anchor.x, anchor.y + reach, 0.2), hand::FINGER_RADIUS)];
+    let (servo, delta) = thumb_opposition_for(0.018);
+    assert!(servo > 0.0 && servo < 1.0, "servo {servo}");
+    let swung = with_thumb_swung(&end, delta);
+    assert!((swung[0].0.x - (anchor.x + 0.018)).abs() < 1e-5, "thumb x {}", swung[0].0.x);
+    assert!((swung[0].0.z - 0.2).abs() < 1e-6 && (swung[0].1 - hand::FINGER_RADIUS).abs() < 1e-6);
+    // Other footprint points do not move.
+    let two = [end[0], (Vector3::new(0.03, -0.01, 0.2), 0.0)];
+    let swung = with_thumb_swung(&two, delta);
+    assert_eq!(swung[1], two[1]);
 }

@@ -211,6 +211,7 @@ fn trace_scripted_episode() {
         cfg.scene = SceneKind::Bin;
         cfg.objects_per_env = 3;
     }
+    set_from_env("TRACE_OBJECTS", &mut cfg.objects_per_env);
     let seed = std::env::var("TRACE_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(11);
     let mut s = if name_is_builtin(&cfg) {
         match Shard::new(&cfg, Arc::new(crate::objects::load_builtin()), 1, seed) {
@@ -314,6 +315,7 @@ fn scripted_builtin_all_training_objects() {
         }
         let mut cfg = SimConfig { scene, objects_per_env: n, ..SimConfig::default() };
         // Knobs of the feasibility sweeps in docs/simulation.md (unset: the defaults).
+        set_from_env("SCRIPTED_OBJECTS", &mut cfg.objects_per_env);
         set_from_env("SUBSTEPS", &mut cfg.solver.substeps);
         set_from_env("PREDICTION", &mut cfg.solver.prediction_distance);
         set_from_env("SLOP", &mut cfg.solver.allowed_linear_error);
@@ -464,6 +466,17 @@ fn support_contact_census() {
                         );
                     }
                     *tally.entry((phase.to_owned(), what)).or_default() += 1;
+                }
+                if f.end == EpisodeEnd::TimeOut && !f.lifted {
+                    // Ran out of time without a lift: which phase it was stuck in, and where.
+                    let top = p.target_corners.iter().map(|c| c.z).fold(f32::NEG_INFINITY, f32::max);
+                    let grasp_to_target = (p.grasp_point - p.target_center).norm();
+                    println!(
+                        "time-out {phase:8} {name:24} target top {:.3}  target to wall {:.3}  grasp point to target {grasp_to_target:.3}",
+                        top - p.support_height,
+                        world::bin_wall_gap(p.target_center.x, p.target_center.y)
+                    );
+                    *tally.entry((phase.to_owned(), "time-out, not lifted".to_owned())).or_default() += 1;
                 }
                 break;
             }
