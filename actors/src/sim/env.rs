@@ -247,8 +247,13 @@ impl Env {
 
     /// Target OBB as centre and three half-axis vectors (world frame).
     pub fn target_obb(&self) -> (Vec3, [Vec3; 3]) {
-        let pose = self.body_pose(self.target);
-        let (lc, h) = self.obb_local.get(self.target).copied().unwrap_or((Vec3::ZERO, Vec3::splat(0.01)));
+        self.object_obb(self.target)
+    }
+
+    /// World centre and half-axis vectors of object `k`'s oriented bounding box.
+    pub fn object_obb(&self, k: usize) -> (Vec3, [Vec3; 3]) {
+        let pose = self.body_pose(k);
+        let (lc, h) = self.obb_local.get(k).copied().unwrap_or((Vec3::ZERO, Vec3::splat(0.01)));
         let r = pose.rotation;
         (
             pose.transform_point(lc),

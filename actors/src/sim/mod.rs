@@ -13,6 +13,7 @@ pub mod convert;
 pub mod demos;
 pub mod env;
 pub mod hand;
+pub mod hand_clearance;
 pub mod kinematics;
 pub mod obs;
 pub mod privileged;

@@ -23,6 +23,8 @@ pub struct PrivilegedState {
     pub target_rotation: UnitQuaternion<f32>,
     pub target_half_extents: Vector3<f32>,
     pub target_corners: [Vector3<f32>; 8],
+    /// Bounding-box corners of every other object of the scene (the clutter around the target).
+    pub other_corners: Vec<[Vector3<f32>; 8]>,
     pub target_linvel: Vector3<f32>,
     pub goal: Vector3<f32>,
     pub fingertips: [Vector3<f32>; NUM_TIPS],
@@ -46,6 +48,13 @@ pub fn privileged(env: &Env) -> PrivilegedState {
     for (i, tc) in target_corners.iter_mut().enumerate() {
         *tc = vec_to_na(corner_of(c, &axes, i));
     }
+    let other_corners = (0..env.objects.len())
+        .filter(|&k| k != env.target)
+        .map(|k| {
+            let (c, axes) = env.object_obb(k);
+            std::array::from_fn(|i| vec_to_na(corner_of(c, &axes, i)))
+        })
+        .collect();
     let mut fingertips = [Vector3::zeros(); NUM_TIPS];
     for (t, ft) in fingertips.iter_mut().enumerate() {
         *ft = vec_to_na(env.robot.tip_pose(bodies, t).translation);
@@ -62,6 +71,7 @@ pub fn privileged(env: &Env) -> PrivilegedState {
         target_rotation: iso_from_pose(&pose).rotation,
         target_half_extents: half,
         target_corners,
+        other_corners,
         target_linvel: linvel,
         goal: vec_to_na(env.goal),
         fingertips,

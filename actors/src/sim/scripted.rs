@@ -5,11 +5,15 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use super::config::SimConfig;
 use super::hand::{self, NUM_SERVOS};
+use super::hand_clearance::{
+    Outline, clutter_clearance, down_rotation, open_hand_footprint, thumb_opposition_for, wall_clearance,
+    with_thumb_swung,
+};
 use super::kinematics;
 use super::privileged::PrivilegedState;
 use super::shard::{EpisodeEnd, Shard, StepOutput};
@@ -43,8 +47,10 @@ const PINCH_DEPTH: f32 = 0.2;
 /// In the bin the yaw is chosen again on this approach step, once the open fingers have settled,
 /// from where they actually are in the hand frame.
 const BIN_REPLAN_STEP: u32 = 5;
-/// Yaws whose grasp width exceeds the narrowest by more than this are not considered in the bin.
-const BIN_WIDTH_SLACK: f32 = 0.012;
+/// Yaws whose grasp width exceeds the narrowest by more than this are not considered in the bin
+/// (3 cm rather than 1.2 cm once the clutter counted: more yaws to pass beside a neighbour; bin × 3
+/// rose on all four seeds measured, by 0.00–0.02).
+const BIN_WIDTH_SLACK: f32 = 0.03;
 /// Wall clearance of the open hand that counts as enough, metres.
 const BIN_CLEAR_ENOUGH: f32 = 0.02;
 /// Shifts of the grasp point along the finger row (hand +x, towards the index finger) the bin replan
@@ -88,13 +94,6 @@ impl Default for ScriptedGrasp {
     }
 }
 
-/// Hand orientation with tool axis down and the grasp axis (hand y) along yaw `psi`.
-fn down_rotation(psi: f32) -> Rotation3<f32> {
-    let (s, c) = psi.sin_cos();
-    let m = Matrix3::new(-s, c, 0.0, c, s, 0.0, 0.0, 0.0, -1.0);
-    Rotation3::from_matrix_unchecked(m)
-}
-
 /// Horizontal extent of the box `corners` along the direction of yaw `psi`.
 fn span_along(corners: &[Vector3<f32>; 8], psi: f32) -> f32 {
     let d = Vector3::new(psi.cos(), psi.sin(), 0.0);
@@ -115,57 +114,6 @@ fn wrap_angle(x: f32) -> f32 {
 /// Hand-frame y of the grasp point for a target `width` wide: its far side touches the thumb jaw.
 fn grasp_offset_y(width: f32) -> f32 {
     (hand::FINGER_JAW_Y + 0.5 * width + 0.02).min(0.085)
-}
-
-/// Thumb opposition servo value that puts the opposed thumb `shift` further along the finger row
-/// (hand +x) than the fully opposed thumb, and the opposition angle's change that brings.
-fn thumb_opposition_for(shift: f32) -> (f32, f32) {
-    let opposition = &hand::JOINTS[0];
-    let reach = opposition.link_length;
-    let angle = (shift / reach).clamp(-1.0, 1.0).acos();
-    let servo = (angle - opposition.open) / (opposition.closed - opposition.open);
-    (servo.clamp(0.0, 1.0), angle - opposition.closed)
-}
-
-/// `footprint` (see `open_hand_footprint`) with the thumb's tip swung by `delta` about the
-/// opposition joint's axis (hand z through its anchor).
-fn with_thumb_swung(footprint: &[(Vector3<f32>, f32)], delta: f32) -> Vec<(Vector3<f32>, f32)> {
-    let anchor = hand::JOINTS[0].anchor;
-    let (s, c) = delta.sin_cos();
-    let mut out = footprint.to_vec();
-    if let Some((tip, _)) = out.first_mut() {
-        let (dx, dy) = (tip.x - anchor.x, tip.y - anchor.y);
-        tip.x = anchor.x + c * dx - s * dy;
-        tip.y = anchor.y + s * dx + c * dy;
-    }
-    out
-}
-
-/// Points of the open hand in the hand frame with their radii: the fingertips where they are now
-/// and the palm's bottom corners.
-fn open_hand_footprint(s: &PrivilegedState) -> Vec<(Vector3<f32>, f32)> {
-    let to_hand = s.flange.inverse();
-    let mut footprint: Vec<(Vector3<f32>, f32)> =
-        s.fingertips.iter().map(|t| ((to_hand * nalgebra::Point3::from(*t)).coords, hand::FINGER_RADIUS)).collect();
-    let palm_bottom = hand::PALM_CENTER.z + hand::PALM_HALF.z;
-    for (sx, sy) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
-        footprint.push((Vector3::new(sx * hand::PALM_HALF.x, sy * hand::PALM_HALF.y, palm_bottom), 0.0));
-    }
-    footprint
-}
-
-/// Smallest horizontal distance from the `footprint` to the bin's inner walls (negative: over or
-/// beyond a wall) with the hand at yaw `psi` and its `hand_point` on `grasp`.
-fn wall_clearance(footprint: &[(Vector3<f32>, f32)], grasp: &Vector3<f32>, hand_point: &Vector3<f32>, psi: f32) -> f32 {
-    let rot = down_rotation(psi);
-    let origin = grasp - rot * hand_point;
-    footprint
-        .iter()
-        .map(|(p, r)| {
-            let w = origin + rot * p;
-            world::bin_wall_gap(w.x, w.y) - r
-        })
-        .fold(f32::INFINITY, f32::min)
 }
 
 /// Yaw of the hand's grasp axis that spans the target's narrowest horizontal width, picking of
@@ -219,7 +167,7 @@ impl ScriptedGrasp {
     /// episodes (a census of the support contacts: the tip 10–14 cm above the floor, at or beyond the
     /// inner wall plane). Choose, among the yaws that grasp the target about as narrowly as the
     /// narrowest and the grasp points along the finger row, the pair that keeps the open hand's
-    /// footprint furthest inside the walls.
+    /// footprint furthest inside the walls and off the other objects that reach above it.
     fn replan_for_walls(&mut self, s: &PrivilegedState) {
         let footprint = open_hand_footprint(s);
         let widths: Vec<(f32, f32)> = (0..120)
@@ -237,6 +185,7 @@ impl ScriptedGrasp {
                 (shift, (opposition, with_thumb_swung(&footprint, delta)))
             })
             .collect();
+        let others: Vec<Outline> = s.other_corners.iter().map(Outline::of_box).collect();
         let mut best: Option<(f32, f32, Vector3<f32>, f32)> = None;
         for &(psi, width) in widths.iter().filter(|w| w.1 <= narrowest + BIN_WIDTH_SLACK) {
             for (shift, (opposition, swing)) in &shifted {
@@ -244,7 +193,9 @@ impl ScriptedGrasp {
                 let hand_point = Vector3::new(hand::GRASP_POINT.x + shift, grasp_offset_y(width), self.hand_point.z);
                 // Clearance beyond `BIN_CLEAR_ENOUGH` buys nothing: then the narrower, centred grasp
                 // wins, and between equals the yaw nearer the planned one (no needless half turn).
-                let gap = wall_clearance(swing, &self.grasp, &hand_point, psi).min(BIN_CLEAR_ENOUGH);
+                let gap = wall_clearance(swing, &self.grasp, &hand_point, psi)
+                    .min(clutter_clearance(swing, &self.grasp, &hand_point, psi, &others))
+                    .min(BIN_CLEAR_ENOUGH);
                 let turn = wrap_angle(psi - self.yaw).abs() / std::f32::consts::PI;
                 let score = gap - 0.25 * (width - narrowest) - BIN_SHIFT_COST * shift - 1e-3 * turn;
                 if best.is_none_or(|b| score > b.0) {

@@ -9,11 +9,24 @@ use crate::sim::config::SceneKind;
 /// A bin env's privileged state with its target replaced by an axis-aligned box of half extents
 /// `half` centred at (`x`, `y`) on the bin floor.
 fn bin_state_with_box(x: f32, y: f32, half: [f32; 3]) -> PrivilegedState {
+    bin_state_after(0, x, y, half)
+}
+
+/// As `bin_state_with_box`, after `steps` scripted control steps (from `BIN_REPLAN_STEP` on, the
+/// hand is open as the replan sees it).
+fn bin_state_after(steps: usize, x: f32, y: f32, half: [f32; 3]) -> PrivilegedState {
     let cfg = SimConfig { scene: SceneKind::Bin, objects_per_env: 1, ..SimConfig::default() };
-    let shard = match Shard::new(&cfg, Arc::new(crate::objects::load_builtin()), 1, 3) {
+    let mut shard = match Shard::new(&cfg, Arc::new(crate::objects::load_builtin()), 1, 3) {
         Ok(s) => s,
         Err(e) => panic!("bin shard: {e}"),
     };
+    let mut ctrl = ScriptedGrasp::default();
+    let mut action = [0.0f32; ACTION_DIM];
+    let mut out = StepOutput::default();
+    for _ in 0..steps {
+        ctrl.act(&shard.privileged(0), &cfg, &mut action);
+        shard.step(&action, &mut out);
+    }
     let mut s = shard.privileged(0);
     let z = s.support_height + half[2];
     s.target_center = Vector3::new(x, y, z);
@@ -90,4 +103,25 @@ fn the_thumb_follows_a_shift_along_the_finger_row() {
     let two = [end[0], (Vector3::new(0.03, -0.01, 0.2), 0.0)];
     let swung = with_thumb_swung(&two, delta);
     assert_eq!(swung[1], two[1]);
+}
+
+#[test]
+fn beside_a_tall_neighbour_the_replan_keeps_the_open_hand_off_it() {
+    use crate::sim::hand_clearance::{Outline, clutter_clearance};
+    let [cx, cy] = world::BIN_CENTER;
+    // A 3 cm cube in the middle of the bin and a 12 cm high box 9 cm from it along +x, where the
+    // plan-time yaw opens the thumb.
+    let mut s = bin_state_after(BIN_REPLAN_STEP as usize, cx, cy, [0.015, 0.015, 0.015]);
+    let neighbour = bin_state_with_box(cx + 0.09, cy, [0.03, 0.03, 0.06]).target_corners;
+    s.other_corners = vec![neighbour];
+    let others = [Outline::of_box(&neighbour)];
+    let mut g = ScriptedGrasp::default();
+    g.plan(&s);
+    let footprint = open_hand_footprint(&s);
+    let before = clutter_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw, &others);
+    assert!(before < 0.0, "the situation no longer tests anything: plan-time clearance {before}");
+    g.replan_for_walls(&s);
+    let (_, swing) = thumb_opposition_for(g.hand_point.x - hand::GRASP_POINT.x);
+    let after = clutter_clearance(&with_thumb_swung(&footprint, swing), &g.grasp, &g.hand_point, g.yaw, &others);
+    assert!(after > 0.0, "the open hand still comes down on the neighbour: {after} (before {before})");
 }
