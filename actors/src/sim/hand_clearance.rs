@@ -8,6 +8,9 @@ use super::hand;
 use super::privileged::PrivilegedState;
 use super::world;
 
+/// A point of the open hand in the hand frame and the radius around it.
+pub type FootprintPoint = (Vector3<f32>, f32);
+
 /// Hand orientation with tool axis down and the grasp axis (hand y) along yaw `psi`.
 pub fn down_rotation(psi: f32) -> Rotation3<f32> {
     let (s, c) = psi.sin_cos();
@@ -27,7 +30,7 @@ pub fn thumb_opposition_for(shift: f32) -> (f32, f32) {
 
 /// `footprint` (see `open_hand_footprint`) with the thumb's tip swung by `delta` about the
 /// opposition joint's axis (hand z through its anchor).
-pub fn with_thumb_swung(footprint: &[(Vector3<f32>, f32)], delta: f32) -> Vec<(Vector3<f32>, f32)> {
+pub fn with_thumb_swung(footprint: &[FootprintPoint], delta: f32) -> Vec<FootprintPoint> {
     let anchor = hand::JOINTS[0].anchor;
     let (s, c) = delta.sin_cos();
     let mut out = footprint.to_vec();
@@ -41,9 +44,9 @@ pub fn with_thumb_swung(footprint: &[(Vector3<f32>, f32)], delta: f32) -> Vec<(V
 
 /// Points of the open hand in the hand frame with their radii: the fingertips where they are now
 /// and the palm's bottom corners.
-pub fn open_hand_footprint(s: &PrivilegedState) -> Vec<(Vector3<f32>, f32)> {
+pub fn open_hand_footprint(s: &PrivilegedState) -> Vec<FootprintPoint> {
     let to_hand = s.flange.inverse();
-    let mut footprint: Vec<(Vector3<f32>, f32)> =
+    let mut footprint: Vec<FootprintPoint> =
         s.fingertips.iter().map(|t| ((to_hand * nalgebra::Point3::from(*t)).coords, hand::FINGER_RADIUS)).collect();
     let palm_bottom = hand::PALM_CENTER.z + hand::PALM_HALF.z;
     for (sx, sy) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
@@ -54,12 +57,7 @@ pub fn open_hand_footprint(s: &PrivilegedState) -> Vec<(Vector3<f32>, f32)> {
 
 /// Smallest horizontal distance from the `footprint` to the bin's inner walls (negative: over or
 /// beyond a wall) with the hand at yaw `psi` and its `hand_point` on `grasp`.
-pub fn wall_clearance(
-    footprint: &[(Vector3<f32>, f32)],
-    grasp: &Vector3<f32>,
-    hand_point: &Vector3<f32>,
-    psi: f32,
-) -> f32 {
+pub fn wall_clearance(footprint: &[FootprintPoint], grasp: &Vector3<f32>, hand_point: &Vector3<f32>, psi: f32) -> f32 {
     let rot = down_rotation(psi);
     let origin = grasp - rot * hand_point;
     footprint
@@ -131,7 +129,7 @@ impl Outline {
 /// reaches above that footprint point (a point above an object's top passes over it), with the hand
 /// at yaw `psi` and its `hand_point` on `grasp`; negative: the hand would come down on an object.
 pub fn clutter_clearance(
-    footprint: &[(Vector3<f32>, f32)],
+    footprint: &[FootprintPoint],
     grasp: &Vector3<f32>,
     hand_point: &Vector3<f32>,
     psi: f32,

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 use super::config::SimConfig;
 use super::hand::{self, NUM_SERVOS};
 use super::hand_clearance::{
-    Outline, clutter_clearance, down_rotation, open_hand_footprint, thumb_opposition_for, wall_clearance,
-    with_thumb_swung,
+    FootprintPoint, Outline, clutter_clearance, down_rotation, open_hand_footprint, thumb_opposition_for,
+    wall_clearance, with_thumb_swung,
 };
 use super::kinematics;
 use super::privileged::PrivilegedState;
@@ -61,6 +61,14 @@ const BIN_ROW_SHIFTS: [f32; 3] = [0.0, 0.009, 0.018];
 /// Score cost of a shift along the finger row, per metre: a shift must buy more clearance than this
 /// fraction of itself (an off-centre squeeze tilts the object).
 const BIN_SHIFT_COST: f32 = 0.3;
+
+/// One grasp point along the finger row the bin replan weighs: its shift, the thumb opposition
+/// servo that follows it, and the open hand's footprint with the thumb there.
+struct RowShift {
+    shift: f32,
+    opposition: f32,
+    footprint: Vec<FootprintPoint>,
+}
 
 /// Per-env state of the scripted controller.
 #[derive(Clone, Debug)]
@@ -178,18 +186,17 @@ impl ScriptedGrasp {
             .collect();
         let narrowest = widths.iter().map(|w| w.1).fold(f32::INFINITY, f32::min);
         // Per shift along the finger row: the thumb servo that follows it and the footprint then.
-        let shifted: Vec<(f32, (f32, Vec<(Vector3<f32>, f32)>))> = BIN_ROW_SHIFTS
+        let shifted: Vec<RowShift> = BIN_ROW_SHIFTS
             .iter()
             .map(|&shift| {
                 let (opposition, delta) = thumb_opposition_for(shift);
-                (shift, (opposition, with_thumb_swung(&footprint, delta)))
+                RowShift { shift, opposition, footprint: with_thumb_swung(&footprint, delta) }
             })
             .collect();
         let others: Vec<Outline> = s.other_corners.iter().map(Outline::of_box).collect();
         let mut best: Option<(f32, f32, Vector3<f32>, f32)> = None;
         for &(psi, width) in widths.iter().filter(|w| w.1 <= narrowest + BIN_WIDTH_SLACK) {
-            for (shift, (opposition, swing)) in &shifted {
-                let (shift, opposition) = (*shift, *opposition);
+            for &RowShift { shift, opposition, footprint: ref swing } in &shifted {
                 let hand_point = Vector3::new(hand::GRASP_POINT.x + shift, grasp_offset_y(width), self.hand_point.z);
                 // Clearance beyond `BIN_CLEAR_ENOUGH` buys nothing: then the narrower, centred grasp
                 // wins, and between equals the yaw nearer the planned one (no needless half turn).
