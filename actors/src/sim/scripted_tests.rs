@@ -125,3 +125,15 @@ fn beside_a_tall_neighbour_the_replan_keeps_the_open_hand_off_it() {
     let after = clutter_clearance(&with_thumb_swung(&footprint, swing), &g.grasp, &g.hand_point, g.yaw, &others);
     assert!(after > 0.0, "the open hand still comes down on the neighbour: {after} (before {before})");
 }
+
+#[test]
+fn the_open_hand_reach_is_the_lowest_open_fingertip() {
+    // Measured on the open hand after the approach's first steps: no fingertip hangs lower (hand z)
+    // than the constant the bin approach height is built from, and the lowest is within a few mm.
+    let s = bin_state_after(BIN_REPLAN_STEP as usize, world::BIN_CENTER[0], world::BIN_CENTER[1], [0.02; 3]);
+    let lowest = open_hand_footprint(&s).iter().map(|(p, r)| p.z + r).fold(f32::NEG_INFINITY, f32::max);
+    assert!(
+        lowest <= OPEN_HAND_REACH + 1e-3 && lowest > OPEN_HAND_REACH - 0.005,
+        "lowest {lowest}, reach {OPEN_HAND_REACH}"
+    );
+}
