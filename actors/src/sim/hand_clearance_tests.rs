@@ -2,16 +2,7 @@
 use nalgebra::Vector3;
 
 use super::*;
-
-/// Corners of a box with half extents `half`, centred at `c`, turned by `yaw` about z.
-fn box_corners(c: Vector3<f32>, half: [f32; 3], yaw: f32) -> [Vector3<f32>; 8] {
-    let (s, co) = yaw.sin_cos();
-    std::array::from_fn(|i| {
-        let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
-        let (x, y, z) = (sign(1) * half[0], sign(2) * half[1], sign(4) * half[2]);
-        c + Vector3::new(co * x - s * y, s * x + co * y, z)
-    })
-}
+use crate::sim::test_objects::box_corners;
 
 #[test]
 fn a_box_outline_is_its_footprint() {

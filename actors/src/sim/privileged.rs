@@ -37,24 +37,21 @@ pub struct PrivilegedState {
     pub steps: u32,
 }
 
+/// The eight corners of object `k`'s oriented bounding box, world frame.
+fn obb_corners(env: &Env, k: usize) -> [Vector3<f32>; 8] {
+    let (c, axes) = env.object_obb(k);
+    std::array::from_fn(|i| vec_to_na(corner_of(c, &axes, i)))
+}
+
 pub fn privileged(env: &Env) -> PrivilegedState {
     let bodies = &env.world.bodies;
     let flange = iso_from_pose(&env.robot.palm_pose(bodies));
     let grasp_point = (flange * Point3::from(vec_to_na(hand::GRASP_POINT))).coords;
-    let (c, axes) = env.target_obb();
+    let (c, _) = env.target_obb();
     let pose = env.body_pose(env.target);
     let half = env.obb_local.get(env.target).map_or(Vector3::zeros(), |o| vec_to_na(o.1));
-    let mut target_corners = [Vector3::zeros(); 8];
-    for (i, tc) in target_corners.iter_mut().enumerate() {
-        *tc = vec_to_na(corner_of(c, &axes, i));
-    }
-    let other_corners = (0..env.objects.len())
-        .filter(|&k| k != env.target)
-        .map(|k| {
-            let (c, axes) = env.object_obb(k);
-            std::array::from_fn(|i| vec_to_na(corner_of(c, &axes, i)))
-        })
-        .collect();
+    let target_corners = obb_corners(env, env.target);
+    let other_corners = (0..env.objects.len()).filter(|&k| k != env.target).map(|k| obb_corners(env, k)).collect();
     let mut fingertips = [Vector3::zeros(); NUM_TIPS];
     for (t, ft) in fingertips.iter_mut().enumerate() {
         *ft = vec_to_na(env.robot.tip_pose(bodies, t).translation);

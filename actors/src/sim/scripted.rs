@@ -51,7 +51,7 @@ const BIN_REPLAN_STEP: u32 = 5;
 /// (3 cm rather than 1.2 cm once the clutter counted: more yaws to pass beside a neighbour; bin × 3
 /// rose on all four seeds measured, by 0.00–0.02).
 const BIN_WIDTH_SLACK: f32 = 0.03;
-/// Wall clearance of the open hand that counts as enough, metres.
+/// Clearance of the open hand (from the walls and from the clutter) that counts as enough, metres.
 const BIN_CLEAR_ENOUGH: f32 = 0.02;
 /// Shifts of the grasp point along the finger row (hand +x, towards the index finger) the bin replan
 /// may use: the target then sits under the index finger instead of the middle one, which takes the
@@ -183,7 +183,7 @@ impl ScriptedGrasp {
     /// inner wall plane). Choose, among the yaws that grasp the target about as narrowly as the
     /// narrowest and the grasp points along the finger row, the pair that keeps the open hand's
     /// footprint furthest inside the walls and off the other objects that reach above it.
-    fn replan_for_walls(&mut self, s: &PrivilegedState) {
+    fn replan_for_clearance(&mut self, s: &PrivilegedState) {
         let footprint = open_hand_footprint(s);
         let widths: Vec<(f32, f32)> = (0..120)
             .map(|k| {
@@ -224,6 +224,17 @@ impl ScriptedGrasp {
         }
     }
 
+    /// Height of the grasp point above the target while approaching: `APPROACH_HEIGHT` over the
+    /// target's top, and in the bin at least high enough that the open hand passes over the walls.
+    fn approach_height(&self, s: &PrivilegedState) -> f32 {
+        let over_target = self.top + APPROACH_HEIGHT + (self.hand_point.z - hand::GRASP_POINT.z);
+        if !s.in_bin {
+            return over_target;
+        }
+        let wall_top = world::BIN_FLOOR + world::BIN_WALL_HEIGHT;
+        over_target.max(wall_top + BIN_APPROACH_OVER_WALLS + (OPEN_HAND_REACH - self.hand_point.z))
+    }
+
     fn goto(&mut self, phase: Phase) {
         self.phase = phase;
         self.phase_steps = 0;
@@ -247,21 +258,10 @@ impl ScriptedGrasp {
             self.plan(s);
         }
         if s.in_bin && self.phase == Phase::Approach && self.phase_steps == BIN_REPLAN_STEP {
-            self.replan_for_walls(s);
+            self.replan_for_clearance(s);
         }
         let gp = (s.flange * nalgebra::Point3::from(self.hand_point)).coords;
-        let top_clear = Vector3::new(
-            self.grasp.x,
-            self.grasp.y,
-            (self.top + APPROACH_HEIGHT + (self.hand_point.z - hand::GRASP_POINT.z)).max(if s.in_bin {
-                world::BIN_FLOOR
-                    + world::BIN_WALL_HEIGHT
-                    + BIN_APPROACH_OVER_WALLS
-                    + (OPEN_HAND_REACH - self.hand_point.z)
-            } else {
-                0.0
-            }),
-        );
+        let top_clear = Vector3::new(self.grasp.x, self.grasp.y, self.approach_height(s));
         let err = |p: Vector3<f32>| (p - gp).norm();
         let (target_point, close) = match self.phase {
             Phase::Approach => {

@@ -1,10 +1,12 @@
-//! The scripted grasp's bin-wall yaw choice on hand-built situations.
+//! The scripted grasp's bin replan (yaw, grasp point along the finger row, thumb) against the walls
+//! and the clutter, and its approach height, on hand-built situations.
 use std::sync::Arc;
 
 use nalgebra::Vector3;
 
 use super::*;
 use crate::sim::config::SceneKind;
+use crate::sim::test_objects::box_corners;
 
 /// A bin env's privileged state with its target replaced by an axis-aligned box of half extents
 /// `half` centred at (`x`, `y`) on the bin floor.
@@ -28,12 +30,8 @@ fn bin_state_after(steps: usize, x: f32, y: f32, half: [f32; 3]) -> PrivilegedSt
         shard.step(&action, &mut out);
     }
     let mut s = shard.privileged(0);
-    let z = s.support_height + half[2];
-    s.target_center = Vector3::new(x, y, z);
-    for (i, c) in s.target_corners.iter_mut().enumerate() {
-        let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
-        *c = Vector3::new(x + sign(1) * half[0], y + sign(2) * half[1], z + sign(4) * half[2]);
-    }
+    s.target_center = Vector3::new(x, y, s.support_height + half[2]);
+    s.target_corners = box_corners(s.target_center, half, 0.0);
     s
 }
 
@@ -62,7 +60,7 @@ fn near_a_wall_the_replanned_yaw_keeps_the_open_hand_inside_the_bin() {
     g.plan(&s);
     let footprint = open_hand_footprint(&s);
     let before = wall_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw);
-    g.replan_for_walls(&s);
+    g.replan_for_clearance(&s);
     let after = wall_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw);
     // The plan-time yaw (thumb towards the bin's middle) puts the finger jaw over the wall ...
     assert!(before < 0.0, "the situation no longer tests anything: plan-time clearance {before}");
@@ -80,7 +78,7 @@ fn in_the_middle_of_the_bin_the_narrowest_grasp_wins() {
     let s = bin_state_with_box(cx, cy, [0.015, 0.04, 0.03]);
     let mut g = ScriptedGrasp::default();
     g.plan(&s);
-    g.replan_for_walls(&s);
+    g.replan_for_clearance(&s);
     let width = span_along(&s.target_corners, g.yaw);
     assert!((width - 0.03).abs() < 2e-3, "grasp width {width}, yaw {}", g.yaw);
 }
@@ -112,7 +110,7 @@ fn beside_a_tall_neighbour_the_replan_keeps_the_open_hand_off_it() {
     // A 3 cm cube in the middle of the bin and a 12 cm high box 9 cm from it along +x, where the
     // plan-time yaw opens the thumb.
     let mut s = bin_state_after(BIN_REPLAN_STEP as usize, cx, cy, [0.015, 0.015, 0.015]);
-    let neighbour = bin_state_with_box(cx + 0.09, cy, [0.03, 0.03, 0.06]).target_corners;
+    let neighbour = box_corners(Vector3::new(cx + 0.09, cy, s.support_height + 0.06), [0.03, 0.03, 0.06], 0.0);
     s.other_corners = vec![neighbour];
     let others = [Outline::of_box(&neighbour)];
     let mut g = ScriptedGrasp::default();
@@ -120,7 +118,7 @@ fn beside_a_tall_neighbour_the_replan_keeps_the_open_hand_off_it() {
     let footprint = open_hand_footprint(&s);
     let before = clutter_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw, &others);
     assert!(before < 0.0, "the situation no longer tests anything: plan-time clearance {before}");
-    g.replan_for_walls(&s);
+    g.replan_for_clearance(&s);
     let (_, swing) = thumb_opposition_for(g.hand_point.x - hand::GRASP_POINT.x);
     let after = clutter_clearance(&with_thumb_swung(&footprint, swing), &g.grasp, &g.hand_point, g.yaw, &others);
     assert!(after > 0.0, "the open hand still comes down on the neighbour: {after} (before {before})");

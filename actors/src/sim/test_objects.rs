@@ -59,3 +59,14 @@ pub fn representative() -> ObjectSet {
     ];
     ObjectSet { objects }
 }
+
+/// Corners of a box with half extents `half` centred at `c`, turned by `yaw` about z, in the order
+/// of the privileged state's `target_corners` (bit 0: +x, bit 1: +y, bit 2: +z).
+pub fn box_corners(c: nalgebra::Vector3<f32>, half: [f32; 3], yaw: f32) -> [nalgebra::Vector3<f32>; 8] {
+    let (s, co) = yaw.sin_cos();
+    std::array::from_fn(|i| {
+        let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
+        let (x, y, z) = (sign(1) * half[0], sign(2) * half[1], sign(4) * half[2]);
+        c + nalgebra::Vector3::new(co * x - s * y, s * x + co * y, z)
+    })
+}
