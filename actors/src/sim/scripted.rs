@@ -23,6 +23,8 @@ use crate::objects::ObjectSet;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Phase {
+    /// After a failed grasp: open the hand and rise straight up before approaching again.
+    Release,
     Approach,
     Descend,
     Close,
@@ -68,6 +70,18 @@ const OPEN_HAND_REACH: f32 =
 /// Score cost of a shift along the finger row, per metre: a shift must buy more clearance than this
 /// fraction of itself (an off-centre squeeze tilts the object).
 const BIN_SHIFT_COST: f32 = 0.3;
+/// Once the hand has risen this far above the grasp point, a target that did not rise with it
+/// (its top less than `LIFT_FOLLOW` above where it was planned) was not grasped: the script opens
+/// the hand and tries again from a new plan, at most `MAX_RETRIES` times per episode.
+const LIFT_CHECK_RISE: f32 = 0.05;
+const LIFT_FOLLOW: f32 = 0.025;
+const MAX_RETRIES: u32 = 4;
+/// Steps of the `Release` phase: long enough for the fingers to open before the bin replan
+/// measures the open hand's footprint (a replan on a half-open hand put fingers on the walls).
+const RELEASE_STEPS: u32 = 6;
+/// The descent starts only once the hand's orientation is within this of the planned one, radians:
+/// a hand still turning while it descends sweeps the ends of the finger row into a bin wall.
+const APPROACH_ANGLE_TOLERANCE: f32 = 0.05;
 
 /// One grasp point along the finger row the bin replan weighs: its shift, the thumb opposition
 /// servo that follows it, and the open hand's footprint with the thumb there.
@@ -92,6 +106,8 @@ pub struct ScriptedGrasp {
     /// leaves it towards the index finger (see `BIN_ROW_SHIFTS`).
     opposition: f32,
     planned: bool,
+    /// Grasps given up and started again in this episode.
+    retries: u32,
 }
 
 impl Default for ScriptedGrasp {
@@ -105,6 +121,7 @@ impl Default for ScriptedGrasp {
             top: 0.0,
             opposition: 1.0,
             planned: false,
+            retries: 0,
         }
     }
 }
@@ -235,14 +252,43 @@ impl ScriptedGrasp {
         over_target.max(wall_top + BIN_APPROACH_OVER_WALLS + (OPEN_HAND_REACH - self.hand_point.z))
     }
 
+    /// Gives up the grasp in progress: the hand opens and rises, then a fresh plan from the target
+    /// where it is then.
+    fn retry(&mut self, s: &PrivilegedState) {
+        let release_from = (s.flange * nalgebra::Point3::from(self.hand_point)).coords;
+        self.retries += 1;
+        self.plan_afresh(s);
+        self.grasp.x = release_from.x;
+        self.grasp.y = release_from.y;
+        self.phase = Phase::Release;
+    }
+
+    /// A new plan from the approach on, as at an episode's start but keeping the retry count.
+    fn plan_afresh(&mut self, s: &PrivilegedState) {
+        *self = Self { retries: self.retries, ..Self::default() };
+        self.plan(s);
+    }
+
+    /// Whether the hand, risen `LIFT_CHECK_RISE` or more since closing, left the target behind.
+    fn lift_failed(&self, s: &PrivilegedState, grasp_point: &Vector3<f32>) -> bool {
+        let top = s.target_corners.iter().map(|c| c.z).fold(f32::NEG_INFINITY, f32::max);
+        grasp_point.z - self.grasp.z >= LIFT_CHECK_RISE && top - self.top < LIFT_FOLLOW
+    }
+
     fn goto(&mut self, phase: Phase) {
         self.phase = phase;
         self.phase_steps = 0;
     }
 
+    /// Grasps given up and started again in this episode (for traces).
+    pub fn retries(&self) -> u32 {
+        self.retries
+    }
+
     /// Name of the current phase (for traces).
     pub fn phase_name(&self) -> &'static str {
         match self.phase {
+            Phase::Release => "release",
             Phase::Approach => "approach",
             Phase::Descend => "descend",
             Phase::Close => "close",
@@ -257,15 +303,35 @@ impl ScriptedGrasp {
             *self = Self::default();
             self.plan(s);
         }
+        if self.retries < MAX_RETRIES {
+            let gp = (s.flange * nalgebra::Point3::from(self.hand_point)).coords;
+            let dropped = self.phase == Phase::Carry && (gp - s.target_center).norm() >= 0.1;
+            if dropped || (self.phase == Phase::Lift && self.lift_failed(s, &gp)) {
+                self.retry(s);
+            }
+        }
         if s.in_bin && self.phase == Phase::Approach && self.phase_steps == BIN_REPLAN_STEP {
             self.replan_for_clearance(s);
         }
         let gp = (s.flange * nalgebra::Point3::from(self.hand_point)).coords;
         let top_clear = Vector3::new(self.grasp.x, self.grasp.y, self.approach_height(s));
         let err = |p: Vector3<f32>| (p - gp).norm();
+        // The orientation error as a quaternion: Rotation3::scaled_axis takes acos of the trace,
+        // which rounding pushes past 1 near the goal orientation and turns into NaN (3.7 % of
+        // scripted steps did, and the env then zeroed the whole arm command).
+        let q_err = UnitQuaternion::from_rotation_matrix(&down_rotation(self.yaw)) * s.flange.rotation.inverse();
+        let orientation_err = q_err.angle();
         let (target_point, close) = match self.phase {
+            Phase::Release => {
+                // Straight up over the point where the grasp failed, the hand open.
+                let up = Vector3::new(self.grasp.x, self.grasp.y, top_clear.z);
+                if self.phase_steps + 1 >= RELEASE_STEPS {
+                    self.plan_afresh(s);
+                }
+                (up, false)
+            }
             Phase::Approach => {
-                if err(top_clear) < 0.015 || self.phase_steps > 40 {
+                if err(top_clear) < 0.015 && orientation_err < APPROACH_ANGLE_TOLERANCE || self.phase_steps > 40 {
                     self.goto(Phase::Descend);
                 }
                 (top_clear, false)
@@ -303,10 +369,6 @@ impl ScriptedGrasp {
         if v.norm() > v_max {
             v *= v_max / v.norm();
         }
-        // The orientation error as a quaternion: Rotation3::scaled_axis takes acos of the trace,
-        // which rounding pushes past 1 near the goal orientation and turns into NaN (3.7 % of
-        // scripted steps did, and the env then zeroed the whole arm command).
-        let q_err = UnitQuaternion::from_rotation_matrix(&down_rotation(self.yaw)) * s.flange.rotation.inverse();
         let w = q_err.scaled_axis() * KR;
         let frames = kinematics::forward(&s.q);
         let qd = kinematics::resolved_rate(&frames, &gp, &Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z), 0.02);

@@ -135,3 +135,38 @@ fn the_open_hand_reach_is_the_lowest_open_fingertip() {
         "lowest {lowest}, reach {OPEN_HAND_REACH}"
     );
 }
+
+#[test]
+fn a_target_left_behind_by_the_rising_hand_is_grasped_again() {
+    let [cx, cy] = world::BIN_CENTER;
+    // One step in, so that `act` takes the state as the episode's continuation.
+    let s = bin_state_after(1, cx, cy, [0.03, 0.03, 0.03]);
+    let cfg = SimConfig { scene: SceneKind::Bin, ..SimConfig::default() };
+    let mut action = [0.0f32; ACTION_DIM];
+    let hand_now = |g: &ScriptedGrasp| (s.flange * nalgebra::Point3::from(g.hand_point)).coords;
+    // Lifting, the hand already LIFT_CHECK_RISE above the grasp point: a target whose top stayed
+    // where it was planned was not held, so the script lets go and will approach afresh.
+    let mut g = ScriptedGrasp::default();
+    g.plan(&s);
+    g.phase = Phase::Lift;
+    g.grasp = hand_now(&g) - Vector3::new(0.0, 0.0, LIFT_CHECK_RISE + 0.01);
+    g.act(&s, &cfg, &mut action);
+    assert_eq!((g.phase_name(), g.retries()), ("release", 1));
+    assert!(action[6 + 1..].iter().all(|&a| a == -1.0), "the fingers open on release: {:?}", &action[6..]);
+    // The same rise with the target's top risen along: it is held, the lift goes on.
+    let mut g = ScriptedGrasp::default();
+    g.plan(&s);
+    g.phase = Phase::Lift;
+    g.grasp = hand_now(&g) - Vector3::new(0.0, 0.0, LIFT_CHECK_RISE + 0.01);
+    g.top -= LIFT_FOLLOW + 0.01;
+    g.act(&s, &cfg, &mut action);
+    assert_eq!((g.phase_name(), g.retries()), ("lift", 0));
+    // Out of retries, a failed lift is left to run out its time.
+    let mut g = ScriptedGrasp::default();
+    g.plan(&s);
+    g.phase = Phase::Lift;
+    g.retries = MAX_RETRIES;
+    g.grasp = hand_now(&g) - Vector3::new(0.0, 0.0, LIFT_CHECK_RISE + 0.01);
+    g.act(&s, &cfg, &mut action);
+    assert_eq!(g.phase_name(), "lift");
+}

@@ -212,6 +212,7 @@ fn trace_scripted_episode() {
         cfg.objects_per_env = 3;
     }
     set_from_env("TRACE_OBJECTS", &mut cfg.objects_per_env);
+    set_from_env("PREDICTION", &mut cfg.solver.prediction_distance);
     let seed = std::env::var("TRACE_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(11);
     let mut s = if name_is_builtin(&cfg) {
         match Shard::new(&cfg, Arc::new(crate::objects::load_builtin()), 1, seed) {
@@ -263,6 +264,17 @@ fn trace_scripted_episode() {
             if f > 2.0 {
                 let r = |h| env.world.colliders.get(h).and_then(|c| world::role_of(c.user_data));
                 println!("     pair {:?} {:?} {f:.1}N", r(pair.collider1), r(pair.collider2));
+                if let Some(c1) = env.world.colliders.get(pair.collider1) {
+                    for m in pair.manifolds() {
+                        for pt in &m.points {
+                            let w = c1.position() * pt.local_p1;
+                            println!(
+                                "       at ({:.3},{:.3},{:.3}) dist {:.4} impulse {:.3} normal {:?}",
+                                w.x, w.y, w.z, pt.dist, pt.data.impulse, m.data.normal
+                            );
+                        }
+                    }
+                }
             }
         }
         println!(
@@ -273,6 +285,14 @@ fn trace_scripted_episode() {
             env.robot.finger_gaps.map(|g| (g * 1000.0).round() as i32)
         );
         println!("     tips(y,z)_H {} obj_H ({:.3},{:.3},{:.3})", tips.join(" "), o.x, o.y, o.z);
+        if cfg.scene == SceneKind::Bin {
+            let gaps: Vec<String> = p
+                .fingertips
+                .iter()
+                .map(|t| format!("{:.3}@{:.3}", world::bin_wall_gap(t.x, t.y), t.z - p.support_height))
+                .collect();
+            println!("     tips wall gap@height {}", gaps.join(" "));
+        }
         if let Some(f) = out.finished.first() {
             println!("end {:?} lifted {} goal {} terms {:?}", f.end, f.lifted, f.goal, f.terms);
             break;
@@ -420,6 +440,8 @@ fn support_contact_census() {
             objects_per_env: 3,
             ..SimConfig::default()
         };
+        let mut cfg = cfg;
+        set_from_env("PREDICTION", &mut cfg.solver.prediction_distance);
         for seed in 0..episodes {
             let mut s = match Shard::new(&cfg, objects.clone(), 1, 1000 + seed) {
                 Ok(s) => s,
@@ -432,6 +454,7 @@ fn support_contact_census() {
                 let p = s.privileged(0);
                 ctrl.act(&p, &cfg, &mut a);
                 let phase = ctrl.phase_name();
+                let retries = ctrl.retries();
                 let target = s.target_object(0);
                 s.step(&a, &mut out);
                 let Some(f) = out.finished.first() else { continue };
@@ -448,10 +471,13 @@ fn support_contact_census() {
                         (true, _) => "palm pushed in".to_owned(),
                         (false, Some((world::Role::Object, i))) if i == target => "the target".to_owned(),
                         (false, Some((world::Role::Object, _))) => "another object".to_owned(),
+                        (false, Some((world::Role::Finger, i))) if std::env::var("CENSUS_LINKS").is_ok() => {
+                            format!("Finger {}", crate::sim::hand::JOINTS.get(i).map_or("?", |j| j.name))
+                        }
                         (false, Some((role, _))) => format!("{role:?}"),
                         (false, None) => "none".to_owned(),
                     };
-                    if what == "Finger" {
+                    if !f.lifted && (what.starts_with("Finger") || std::env::var("CENSUS_ALL").is_ok()) {
                         // Where the hand was on the step before: which support part a finger reached.
                         let wall_gap = |v: &nalgebra::Vector3<f32>| world::bin_wall_gap(v.x, v.y);
                         let tip_floor =
@@ -459,20 +485,22 @@ fn support_contact_census() {
                         let tip_wall = p.fingertips.iter().map(wall_gap).fold(f32::INFINITY, f32::min);
                         let top = p.target_corners.iter().map(|c| c.z).fold(f32::NEG_INFINITY, f32::max);
                         println!(
-                            "{phase:8} {name:24} tip above floor {tip_floor:.3}  tip to wall {tip_wall:.3}  \
-                             target top {:.3}  target to wall {:.3}",
+                            "{phase:8} {name:24} {what:16} retry {retries} tip above floor {tip_floor:.3}  tip to wall \
+                             {tip_wall:.3}  target top {:.3}  target to wall {:.3}",
                             top - p.support_height,
                             wall_gap(&p.target_center)
                         );
                     }
-                    *tally.entry((phase.to_owned(), what)).or_default() += 1;
+                    *tally
+                        .entry((phase.to_owned(), if f.lifted { format!("{what} (after a lift)") } else { what }))
+                        .or_default() += 1;
                 }
                 if f.end == EpisodeEnd::TimeOut && !f.lifted {
                     // Ran out of time without a lift: which phase it was stuck in, and where.
                     let top = p.target_corners.iter().map(|c| c.z).fold(f32::NEG_INFINITY, f32::max);
                     let grasp_to_target = (p.grasp_point - p.target_center).norm();
                     println!(
-                        "time-out {phase:8} {name:24} target top {:.3}  target to wall {:.3}  grasp point to target {grasp_to_target:.3}",
+                        "time-out {phase:8} {name:24} retry {retries} target top {:.3}  target to wall {:.3}  grasp point to target {grasp_to_target:.3}",
                         top - p.support_height,
                         world::bin_wall_gap(p.target_center.x, p.target_center.y)
                     );
