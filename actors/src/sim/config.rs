@@ -81,6 +81,12 @@ pub struct SolverConfig {
     pub contact_frequency: f32,
     /// Warm-start the finger joints with last step's impulses (stiffer joints under load).
     pub warmstart_joints: bool,
+    /// Exempt the bin walls' contact pairs from `contact_recycling`. A recycled pair keeps the
+    /// contact point and normal of its last full update; a finger descending past a wall's top
+    /// edge 1.2–1.4 cm inside it then met the edge's stale diagonal normal and took 17–22 N from a
+    /// wall it never touched (the bin's support-contact limit is 25 N). Bin only: the tabletop has
+    /// no walls, and recycling off everywhere lost tabletop grasps (docs/simulation.md).
+    pub fresh_wall_contacts: bool,
 }
 
 impl Default for SolverConfig {
@@ -95,6 +101,7 @@ impl Default for SolverConfig {
             coulomb_friction: false,
             contact_frequency: 30.0,
             warmstart_joints: false,
+            fresh_wall_contacts: true,
         }
     }
 }

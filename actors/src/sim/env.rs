@@ -112,7 +112,7 @@ impl Env {
     pub fn reset(&mut self, cfg: &SimConfig, plan: &SpawnPlan) {
         self.world = new_world(cfg);
         self.scene = cfg.scene;
-        world::insert_scenery(&mut self.world, cfg.scene);
+        world::insert_scenery(&mut self.world, cfg.scene, cfg.solver.fresh_wall_contacts);
         self.robot = Robot::insert(&mut self.world, &cfg.hand, cfg.solver.finger_extra_iterations);
         self.objects.clear();
         self.obb_local.clear();

@@ -18,6 +18,13 @@ pub fn down_rotation(psi: f32) -> Rotation3<f32> {
     Rotation3::from_matrix_unchecked(m)
 }
 
+/// Hand orientation `down_rotation(psi)` tilted by `tilt` about the hand's y axis (the grasp axis):
+/// a positive tilt swings the palm towards hand −x (the little finger's side) about a point below
+/// it, the fingertips less so the other way.
+pub fn tilted_down_rotation(psi: f32, tilt: f32) -> Rotation3<f32> {
+    down_rotation(psi) * Rotation3::from_axis_angle(&Vector3::y_axis(), tilt)
+}
+
 /// Thumb opposition servo value that puts the opposed thumb `shift` further along the finger row
 /// (hand +x) than the fully opposed thumb, and the opposition angle's change that brings.
 pub fn thumb_opposition_for(shift: f32) -> (f32, f32) {
@@ -56,9 +63,13 @@ pub fn open_hand_footprint(s: &PrivilegedState) -> Vec<FootprintPoint> {
 }
 
 /// Smallest horizontal distance from the `footprint` to the bin's inner walls (negative: over or
-/// beyond a wall) with the hand at yaw `psi` and its `hand_point` on `grasp`.
-pub fn wall_clearance(footprint: &[FootprintPoint], grasp: &Vector3<f32>, hand_point: &Vector3<f32>, psi: f32) -> f32 {
-    let rot = down_rotation(psi);
+/// beyond a wall) with the hand turned by `rot` and its `hand_point` on `grasp`.
+pub fn wall_clearance(
+    footprint: &[FootprintPoint],
+    grasp: &Vector3<f32>,
+    hand_point: &Vector3<f32>,
+    rot: &Rotation3<f32>,
+) -> f32 {
     let origin = grasp - rot * hand_point;
     footprint
         .iter()
@@ -127,15 +138,14 @@ impl Outline {
 
 /// Smallest horizontal distance from the `footprint` to the outlines of the `others` whose top
 /// reaches above that footprint point (a point above an object's top passes over it), with the hand
-/// at yaw `psi` and its `hand_point` on `grasp`; negative: the hand would come down on an object.
+/// turned by `rot` and its `hand_point` on `grasp`; negative: the hand would come down on an object.
 pub fn clutter_clearance(
     footprint: &[FootprintPoint],
     grasp: &Vector3<f32>,
     hand_point: &Vector3<f32>,
-    psi: f32,
+    rot: &Rotation3<f32>,
     others: &[Outline],
 ) -> f32 {
-    let rot = down_rotation(psi);
     let origin = grasp - rot * hand_point;
     let mut clearance = f32::INFINITY;
     for (p, r) in footprint {

@@ -35,10 +35,10 @@ fn clutter_clearance_counts_only_objects_that_reach_above_the_hand() {
     // The point lands at z = 0.07 (the hand's z axis points down), 1 cm inside the neighbour's
     // outline.
     let tall = Outline::of_box(&box_corners(Vector3::new(0.52, 0.0, 0.05), [0.03, 0.03, 0.05], 0.0));
-    let c = clutter_clearance(&footprint, &grasp, &hand_point, 0.0, std::slice::from_ref(&tall));
+    let c = clutter_clearance(&footprint, &grasp, &hand_point, &down_rotation(0.0), std::slice::from_ref(&tall));
     assert!((c + 0.01).abs() < 1e-5, "tall neighbour: {c}");
     // The same neighbour 4 cm high lies below the point: the hand passes over it.
     let low = Outline::of_box(&box_corners(Vector3::new(0.52, 0.0, 0.02), [0.03, 0.03, 0.02], 0.0));
-    let c = clutter_clearance(&footprint, &grasp, &hand_point, 0.0, &[low]);
+    let c = clutter_clearance(&footprint, &grasp, &hand_point, &down_rotation(0.0), &[low]);
     assert!(c.is_infinite(), "low neighbour: {c}");
 }

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::config::SimConfig;
 use super::hand::{self, NUM_SERVOS};
 use super::hand_clearance::{
-    FootprintPoint, Outline, clutter_clearance, down_rotation, open_hand_footprint, thumb_opposition_for,
+    FootprintPoint, Outline, clutter_clearance, open_hand_footprint, thumb_opposition_for, tilted_down_rotation,
     wall_clearance, with_thumb_swung,
 };
 use super::kinematics;
@@ -83,6 +83,13 @@ const RELEASE_STEPS: u32 = 6;
 /// a hand still turning while it descends sweeps the ends of the finger row into a bin wall.
 const APPROACH_ANGLE_TOLERANCE: f32 = 0.05;
 
+/// Tilts of the hand about its grasp axis the bin replan may use, radians: beside a wall the palm
+/// (8 cm wide, 10 cm above a pinch) is what does not fit, and a tilt swings it away from the wall
+/// about the grasp point while the fingertips, near that point, move little.
+const BIN_TILTS: [f32; 5] = [0.0, 0.2, -0.2, 0.4, -0.4];
+/// Score cost of a tilt per radian: a tilt must buy more clearance than this times itself.
+const BIN_TILT_COST: f32 = 0.01;
+
 /// One grasp point along the finger row the bin replan weighs: its shift, the thumb opposition
 /// servo that follows it, and the open hand's footprint with the thumb there.
 struct RowShift {
@@ -105,6 +112,8 @@ pub struct ScriptedGrasp {
     /// Thumb opposition servo value: 1 swings the thumb fully opposite the middle finger, less
     /// leaves it towards the index finger (see `BIN_ROW_SHIFTS`).
     opposition: f32,
+    /// Tilt of the hand about its grasp axis (see `BIN_TILTS`), radians.
+    tilt: f32,
     planned: bool,
     /// Grasps given up and started again in this episode.
     retries: u32,
@@ -120,6 +129,7 @@ impl Default for ScriptedGrasp {
             hand_point: Vector3::zeros(),
             top: 0.0,
             opposition: 1.0,
+            tilt: 0.0,
             planned: false,
             retries: 0,
         }
@@ -218,27 +228,42 @@ impl ScriptedGrasp {
             })
             .collect();
         let others: Vec<Outline> = s.other_corners.iter().map(Outline::of_box).collect();
-        let mut best: Option<(f32, f32, Vector3<f32>, f32)> = None;
+        let mut best: Option<(f32, f32, f32, Vector3<f32>, f32)> = None;
         for &(psi, width) in widths.iter().filter(|w| w.1 <= narrowest + BIN_WIDTH_SLACK) {
-            for &RowShift { shift, opposition, footprint: ref swing } in &shifted {
-                let hand_point = Vector3::new(hand::GRASP_POINT.x + shift, grasp_offset_y(width), self.hand_point.z);
-                // Clearance beyond `BIN_CLEAR_ENOUGH` buys nothing: then the narrower, centred grasp
-                // wins, and between equals the yaw nearer the planned one (no needless half turn).
-                let gap = wall_clearance(swing, &self.grasp, &hand_point, psi)
-                    .min(clutter_clearance(swing, &self.grasp, &hand_point, psi, &others))
-                    .min(BIN_CLEAR_ENOUGH);
-                let turn = wrap_angle(psi - self.yaw).abs() / std::f32::consts::PI;
-                let score = gap - 0.25 * (width - narrowest) - BIN_SHIFT_COST * shift - 1e-3 * turn;
-                if best.is_none_or(|b| score > b.0) {
-                    best = Some((score, psi, hand_point, opposition));
+            for &tilt in &BIN_TILTS {
+                let rot = tilted_down_rotation(psi, tilt);
+                for &RowShift { shift, opposition, footprint: ref swing } in &shifted {
+                    let hand_point =
+                        Vector3::new(hand::GRASP_POINT.x + shift, grasp_offset_y(width), self.hand_point.z);
+                    // Clearance beyond `BIN_CLEAR_ENOUGH` buys nothing: then the narrower, centred,
+                    // upright grasp wins, and between equals the yaw nearer the planned one (no
+                    // needless half turn).
+                    let gap = wall_clearance(swing, &self.grasp, &hand_point, &rot)
+                        .min(clutter_clearance(swing, &self.grasp, &hand_point, &rot, &others))
+                        .min(BIN_CLEAR_ENOUGH);
+                    let turn = wrap_angle(psi - self.yaw).abs() / std::f32::consts::PI;
+                    let score = gap
+                        - 0.25 * (width - narrowest)
+                        - BIN_SHIFT_COST * shift
+                        - BIN_TILT_COST * tilt.abs()
+                        - 1e-3 * turn;
+                    if best.is_none_or(|b| score > b.0) {
+                        best = Some((score, psi, tilt, hand_point, opposition));
+                    }
                 }
             }
         }
-        if let Some((_, psi, hand_point, opposition)) = best {
+        if let Some((_, psi, tilt, hand_point, opposition)) = best {
             self.yaw = psi;
+            self.tilt = tilt;
             self.hand_point = hand_point;
             self.opposition = opposition;
         }
+    }
+
+    /// The planned hand orientation: tool axis down, grasp axis along the yaw, tilted by `tilt`.
+    pub fn hand_rotation(&self) -> nalgebra::Rotation3<f32> {
+        tilted_down_rotation(self.yaw, self.tilt)
     }
 
     /// Height of the grasp point above the target while approaching: `APPROACH_HEIGHT` over the
@@ -319,7 +344,7 @@ impl ScriptedGrasp {
         // The orientation error as a quaternion: Rotation3::scaled_axis takes acos of the trace,
         // which rounding pushes past 1 near the goal orientation and turns into NaN (3.7 % of
         // scripted steps did, and the env then zeroed the whole arm command).
-        let q_err = UnitQuaternion::from_rotation_matrix(&down_rotation(self.yaw)) * s.flange.rotation.inverse();
+        let q_err = UnitQuaternion::from_rotation_matrix(&self.hand_rotation()) * s.flange.rotation.inverse();
         let orientation_err = q_err.angle();
         let (target_point, close) = match self.phase {
             Phase::Release => {

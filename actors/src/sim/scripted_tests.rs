@@ -6,6 +6,7 @@ use nalgebra::Vector3;
 
 use super::*;
 use crate::sim::config::SceneKind;
+use crate::sim::hand_clearance::down_rotation;
 use crate::sim::test_objects::box_corners;
 
 /// A bin env's privileged state with its target replaced by an axis-aligned box of half extents
@@ -42,12 +43,12 @@ fn wall_clearance_measures_the_distance_to_the_nearest_inner_wall() {
     let at_origin = [(Vector3::zeros(), 0.0)];
     // Hand point at the origin of the hand frame: the footprint point lands on the grasp itself.
     let centre = Vector3::new(cx, cy, 0.1);
-    assert!((wall_clearance(&at_origin, &centre, &Vector3::zeros(), 0.3) - hx.min(hy)).abs() < 1e-6);
+    assert!((wall_clearance(&at_origin, &centre, &Vector3::zeros(), &down_rotation(0.3)) - hx.min(hy)).abs() < 1e-6);
     let beyond = Vector3::new(cx + hx + 0.01, cy, 0.1);
-    assert!((wall_clearance(&at_origin, &beyond, &Vector3::zeros(), 0.0) + 0.01).abs() < 1e-6);
+    assert!((wall_clearance(&at_origin, &beyond, &Vector3::zeros(), &down_rotation(0.0)) + 0.01).abs() < 1e-6);
     // A radius eats into the clearance.
     let fat = [(Vector3::zeros(), 0.02)];
-    assert!((wall_clearance(&fat, &centre, &Vector3::zeros(), 0.0) - (hx.min(hy) - 0.02)).abs() < 1e-6);
+    assert!((wall_clearance(&fat, &centre, &Vector3::zeros(), &down_rotation(0.0)) - (hx.min(hy) - 0.02)).abs() < 1e-6);
 }
 
 #[test]
@@ -59,9 +60,9 @@ fn near_a_wall_the_replanned_yaw_keeps_the_open_hand_inside_the_bin() {
     let mut g = ScriptedGrasp::default();
     g.plan(&s);
     let footprint = open_hand_footprint(&s);
-    let before = wall_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw);
+    let before = wall_clearance(&footprint, &g.grasp, &g.hand_point, &g.hand_rotation());
     g.replan_for_clearance(&s);
-    let after = wall_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw);
+    let after = wall_clearance(&footprint, &g.grasp, &g.hand_point, &g.hand_rotation());
     // The plan-time yaw (thumb towards the bin's middle) puts the finger jaw over the wall ...
     assert!(before < 0.0, "the situation no longer tests anything: plan-time clearance {before}");
     // ... the replanned one keeps every fingertip and the palm at least a centimetre inside.
@@ -116,11 +117,12 @@ fn beside_a_tall_neighbour_the_replan_keeps_the_open_hand_off_it() {
     let mut g = ScriptedGrasp::default();
     g.plan(&s);
     let footprint = open_hand_footprint(&s);
-    let before = clutter_clearance(&footprint, &g.grasp, &g.hand_point, g.yaw, &others);
+    let before = clutter_clearance(&footprint, &g.grasp, &g.hand_point, &g.hand_rotation(), &others);
     assert!(before < 0.0, "the situation no longer tests anything: plan-time clearance {before}");
     g.replan_for_clearance(&s);
     let (_, swing) = thumb_opposition_for(g.hand_point.x - hand::GRASP_POINT.x);
-    let after = clutter_clearance(&with_thumb_swung(&footprint, swing), &g.grasp, &g.hand_point, g.yaw, &others);
+    let after =
+        clutter_clearance(&with_thumb_swung(&footprint, swing), &g.grasp, &g.hand_point, &g.hand_rotation(), &others);
     assert!(after > 0.0, "the open hand still comes down on the neighbour: {after} (before {before})");
 }
 

@@ -1,5 +1,6 @@
 //! Behaviour tests of the whole simulation on real rapier physics: determinism, reward terms on
-//! hand-built situations, contact terminations, the NaN guard and the hand's closing direction.
+//! hand-built situations, contact terminations, the NaN guard, the hand's closing direction and the
+//! bin walls' contacts.
 
 use std::sync::Arc;
 
@@ -213,6 +214,7 @@ fn trace_scripted_episode() {
     }
     set_from_env("TRACE_OBJECTS", &mut cfg.objects_per_env);
     set_from_env("PREDICTION", &mut cfg.solver.prediction_distance);
+    cfg.solver.fresh_wall_contacts &= std::env::var("RECYCLE_WALLS").is_err();
     let seed = std::env::var("TRACE_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(11);
     let mut s = if name_is_builtin(&cfg) {
         match Shard::new(&cfg, Arc::new(crate::objects::load_builtin()), 1, seed) {
@@ -357,6 +359,7 @@ fn scripted_builtin_all_training_objects() {
         cfg.solver.contact_recycling &= std::env::var("NO_RECYCLE").is_err();
         cfg.solver.coulomb_friction |= std::env::var("COULOMB").is_ok();
         cfg.solver.warmstart_joints |= std::env::var("WARM_JOINTS").is_ok();
+        cfg.solver.fresh_wall_contacts &= std::env::var("RECYCLE_WALLS").is_err();
         let t = std::time::Instant::now();
         let mut seed = 2024u64;
         set_from_env("SCRIPTED_SEED", &mut seed);
@@ -442,6 +445,7 @@ fn support_contact_census() {
         };
         let mut cfg = cfg;
         set_from_env("PREDICTION", &mut cfg.solver.prediction_distance);
+        cfg.solver.fresh_wall_contacts &= std::env::var("RECYCLE_WALLS").is_err();
         for seed in 0..episodes {
             let mut s = match Shard::new(&cfg, objects.clone(), 1, 1000 + seed) {
                 Ok(s) => s,
@@ -514,4 +518,46 @@ fn support_contact_census() {
     for ((phase, what), n) in &tally {
         println!("{n:4}  {phase:8}  {what}");
     }
+}
+
+/// A ball the size of a fingertip moving straight down at the scripted descent's speed, 6 mm inside
+/// the +x wall's inner plane, from 5 cm above the wall's top to 6 cm below it: the largest sideways
+/// speed any contact gave it (metres per second).
+fn sideways_push_passing_a_wall(fresh_wall_contacts: bool) -> f32 {
+    use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, RigidBodyBuilder};
+    let mut w = PhysicsWorld::new();
+    w.gravity = Vec3::ZERO;
+    w.integration_parameters.dt = 1.0 / 60.0;
+    w.integration_parameters.num_solver_iterations = 4;
+    w.integration_parameters.normalized_prediction_distance = 0.02;
+    w.integration_parameters.contact_recycling = true;
+    world::insert_scenery(&mut w, config::SceneKind::Bin, fresh_wall_contacts);
+    let inner_x = world::BIN_CENTER[0] + world::BIN_INNER_HALF[0];
+    let rim = world::BIN_FLOOR + world::BIN_WALL_HEIGHT;
+    let start = Vec3::new(inner_x - hand::FINGER_RADIUS - 0.006, world::BIN_CENTER[1], rim + 0.05);
+    let ball = w.insert_body(RigidBodyBuilder::dynamic().translation(start).linvel(Vec3::new(0.0, 0.0, -0.35)));
+    w.insert_collider(ColliderBuilder::ball(hand::FINGER_RADIUS).density(1000.0), Some(ball));
+    let mut push = 0.0f32;
+    for _ in 0..steps_past_the_rim() {
+        w.step();
+        if let Some(b) = w.bodies.get(ball) {
+            push = push.max(b.linvel().x.abs().max(b.linvel().y.abs()));
+        }
+    }
+    push
+}
+
+/// Steps for the ball to go from 5 cm above the rim to 6 cm below it at 0.35 m/s.
+fn steps_past_the_rim() -> usize {
+    (0.11f32 / 0.35 * 60.0).ceil() as usize
+}
+
+#[test]
+fn a_finger_passing_inside_a_bin_wall_is_not_pushed_by_it() {
+    let push = sideways_push_passing_a_wall(true);
+    println!(
+        "sideways speed with fresh wall contacts {push:.5} m/s, recycled {:.5}",
+        sideways_push_passing_a_wall(false)
+    );
+    assert!(push < 1e-4, "a wall 6 mm away pushed the ball sideways at {push} m/s");
 }

@@ -107,8 +107,9 @@ pub fn bin_boxes() -> [(Vec3, Vec3); 5] {
     ]
 }
 
-/// Insert the table (and the bin) as one fixed body.
-pub fn insert_scenery(world: &mut PhysicsWorld, scene: SceneKind) {
+/// Insert the table (and the bin) as one fixed body; `fresh_wall_contacts`: the bin walls' contact
+/// pairs are recomputed every physics step instead of recycled.
+pub fn insert_scenery(world: &mut PhysicsWorld, scene: SceneKind, fresh_wall_contacts: bool) {
     let fixed = world.insert_body(RigidBodyBuilder::fixed());
     let table = ColliderBuilder::cuboid(TABLE_HALF[0], TABLE_HALF[1], TABLE_HALF[2])
         .translation(Vec3::new(TABLE_CENTER[0], TABLE_CENTER[1], -TABLE_HALF[2]))
@@ -125,10 +126,14 @@ pub fn insert_scenery(world: &mut PhysicsWorld, scene: SceneKind) {
     world.insert_collider(floor, Some(fixed));
     if scene == SceneKind::Bin {
         for (i, (c, h)) in bin_boxes().into_iter().enumerate() {
+            // Rapier never recycles the contacts of a collider with active hooks (the hook itself
+            // does nothing here: `PhysicsWorld::step` runs with no hooks). See `SolverConfig`.
+            let fresh = fresh_wall_contacts && i > 0;
             let col = ColliderBuilder::cuboid(h.x, h.y, h.z)
                 .translation(c)
                 .friction(TABLE_FRICTION)
                 .collision_groups(groups_scenery())
+                .active_hooks(if fresh { ActiveHooks::MODIFY_SOLVER_CONTACTS } else { ActiveHooks::empty() })
                 .user_data(user_data(Role::Bin, i));
             world.insert_collider(col, Some(fixed));
         }
