@@ -148,6 +148,11 @@ fn span_along(corners: &[Vector3<f32>; 8], psi: f32) -> f32 {
     hi - lo
 }
 
+/// Height of the target's highest bounding-box corner.
+fn target_top(s: &PrivilegedState) -> f32 {
+    s.target_corners.iter().map(|c| c.z).fold(f32::NEG_INFINITY, f32::max)
+}
+
 /// `x` wrapped into [−π, π).
 fn wrap_angle(x: f32) -> f32 {
     (x + std::f32::consts::PI).rem_euclid(2.0 * std::f32::consts::PI) - std::f32::consts::PI
@@ -187,7 +192,7 @@ fn grasp_yaw(s: &PrivilegedState) -> (f32, f32) {
 
 impl ScriptedGrasp {
     fn plan(&mut self, s: &PrivilegedState) {
-        let top = s.target_corners.iter().map(|c| c.z).fold(f32::NEG_INFINITY, f32::max);
+        let top = target_top(s);
         let c = s.target_center;
         let (yaw, width) = grasp_yaw(s);
         self.yaw = yaw;
@@ -296,7 +301,7 @@ impl ScriptedGrasp {
 
     /// Whether the hand, risen `LIFT_CHECK_RISE` or more since closing, left the target behind.
     fn lift_failed(&self, s: &PrivilegedState, grasp_point: &Vector3<f32>) -> bool {
-        let top = s.target_corners.iter().map(|c| c.z).fold(f32::NEG_INFINITY, f32::max);
+        let top = target_top(s);
         grasp_point.z - self.grasp.z >= LIFT_CHECK_RISE && top - self.top < LIFT_FOLLOW
     }
 

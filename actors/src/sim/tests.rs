@@ -23,6 +23,13 @@ fn shard(cfg: &SimConfig, envs: usize, seed: u64) -> Shard {
     }
 }
 
+/// The contact knobs of the diagnostic runs below: `PREDICTION` (metres) and `RECYCLE_WALLS` (set:
+/// the bin walls' contacts are recycled like all others).
+fn contact_knobs_from_env(cfg: &mut SimConfig) {
+    set_from_env("PREDICTION", &mut cfg.solver.prediction_distance);
+    cfg.solver.fresh_wall_contacts &= std::env::var("RECYCLE_WALLS").is_err();
+}
+
 fn actions(n: usize, t: usize) -> Vec<f32> {
     // A deterministic, varied action sequence without an RNG.
     (0..n * ACTION_DIM).map(|i| (((i * 37 + t * 101) % 200) as f32 / 100.0 - 1.0) * 0.3).collect()
@@ -213,8 +220,7 @@ fn trace_scripted_episode() {
         cfg.objects_per_env = 3;
     }
     set_from_env("TRACE_OBJECTS", &mut cfg.objects_per_env);
-    set_from_env("PREDICTION", &mut cfg.solver.prediction_distance);
-    cfg.solver.fresh_wall_contacts &= std::env::var("RECYCLE_WALLS").is_err();
+    contact_knobs_from_env(&mut cfg);
     let seed = std::env::var("TRACE_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(11);
     let mut s = if name_is_builtin(&cfg) {
         match Shard::new(&cfg, Arc::new(crate::objects::load_builtin()), 1, seed) {
@@ -339,7 +345,7 @@ fn scripted_builtin_all_training_objects() {
         // Knobs of the feasibility sweeps in docs/simulation.md (unset: the defaults).
         set_from_env("SCRIPTED_OBJECTS", &mut cfg.objects_per_env);
         set_from_env("SUBSTEPS", &mut cfg.solver.substeps);
-        set_from_env("PREDICTION", &mut cfg.solver.prediction_distance);
+        contact_knobs_from_env(&mut cfg);
         set_from_env("SLOP", &mut cfg.solver.allowed_linear_error);
         set_from_env("FRICTION", &mut cfg.hand.friction);
         set_from_env("CONTACT_HZ", &mut cfg.solver.contact_frequency);
@@ -359,7 +365,6 @@ fn scripted_builtin_all_training_objects() {
         cfg.solver.contact_recycling &= std::env::var("NO_RECYCLE").is_err();
         cfg.solver.coulomb_friction |= std::env::var("COULOMB").is_ok();
         cfg.solver.warmstart_joints |= std::env::var("WARM_JOINTS").is_ok();
-        cfg.solver.fresh_wall_contacts &= std::env::var("RECYCLE_WALLS").is_err();
         let t = std::time::Instant::now();
         let mut seed = 2024u64;
         set_from_env("SCRIPTED_SEED", &mut seed);
@@ -444,8 +449,7 @@ fn support_contact_census() {
             ..SimConfig::default()
         };
         let mut cfg = cfg;
-        set_from_env("PREDICTION", &mut cfg.solver.prediction_distance);
-        cfg.solver.fresh_wall_contacts &= std::env::var("RECYCLE_WALLS").is_err();
+        contact_knobs_from_env(&mut cfg);
         for seed in 0..episodes {
             let mut s = match Shard::new(&cfg, objects.clone(), 1, 1000 + seed) {
                 Ok(s) => s,
