@@ -219,6 +219,20 @@ impl RunConfig {
         Ok(config)
     }
 
+    /// The config of a run being resumed, with `--set` overrides applied on top — the same as
+    /// editing its `config.toml` by hand (the learner logs what differs from the checkpoint).
+    pub fn load_for_resume(path: &Path, overrides: &[String]) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut doc: toml::Table = text.parse().with_context(|| format!("{}: not valid TOML", path.display()))?;
+        for o in overrides {
+            apply_override(&mut doc, o)?;
+        }
+        let config: RunConfig =
+            toml::Value::Table(doc).try_into().with_context(|| format!("{} (with --set overrides)", path.display()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
     pub fn to_toml(&self) -> anyhow::Result<String> {
         Ok(toml::to_string_pretty(self)?)
     }
@@ -315,6 +329,19 @@ mod tests {
         let c = RunConfig::resolve("smoke", &["cluster.envs_per_actor=3".into(), "sim.scene=bin".into()]).unwrap();
         assert_eq!(c.cluster.envs_per_actor, 3);
         assert_eq!(c.sim.scene, promptpick_actors::sim::SceneKind::Bin);
+    }
+
+    #[test]
+    fn a_resume_takes_overrides_on_top_of_the_runs_config() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        let started = RunConfig::resolve("smoke", &["ppo.learning_rate=1e-4".into()]).unwrap();
+        std::fs::write(&path, started.to_toml().unwrap()).unwrap();
+        let longer = RunConfig::load_for_resume(&path, &["budget.max_wall_seconds=5000".into()]).unwrap();
+        assert_eq!(longer.budget.max_wall_seconds, 5000.0);
+        assert_eq!(longer.ppo.learning_rate, 1e-4, "what the run started with stays");
+        let typo = RunConfig::load_for_resume(&path, &["budget.max_wall_secs=5".into()]).unwrap_err();
+        assert!(format!("{typo:#}").contains("max_wall_secs"), "{typo:#}");
     }
 
     /// docs/config.md must name every key a run config has (dotted path in backticks).

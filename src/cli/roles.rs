@@ -24,8 +24,9 @@ pub struct TrainCmd {
     /// Run directory (default runs/<run-id>).
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
-    /// Continue the run in this directory from its newest valid checkpoint.
-    #[arg(long, conflicts_with_all = ["preset", "overrides", "run_dir"])]
+    /// Continue the run in this directory from its newest valid checkpoint; `--set` overrides
+    /// are written into its config.toml first (e.g. a longer `budget.max_wall_seconds`).
+    #[arg(long, conflicts_with_all = ["preset", "run_dir"])]
     pub resume: Option<PathBuf>,
     /// /metrics of this process; children get the next ports (port 0: free ones).
     #[arg(long)]

@@ -49,8 +49,13 @@ pub struct TrainOutcome {
 /// Prepares the run directory and its resolved config; returns (dir, config, resuming).
 pub fn prepare_run(args: &TrainArgs) -> anyhow::Result<(PathBuf, RunConfig, bool)> {
     if let Some(dir) = &args.resume {
-        let config = RunConfig::load(&dir.join("config.toml"))
-            .with_context(|| format!("--resume {}: not a run directory", dir.display()))?;
+        let path = dir.join("config.toml");
+        let config = RunConfig::load_for_resume(&path, &args.overrides)
+            .with_context(|| format!("--resume {}", dir.display()))?;
+        if !args.overrides.is_empty() {
+            // The learner child reads the run's config.toml: the new budget must be there.
+            std::fs::write(&path, config.to_toml()?).with_context(|| format!("writing {}", path.display()))?;
+        }
         return Ok((dir.clone(), config, true));
     }
     let mut config = RunConfig::resolve(&args.preset, &args.overrides)?;

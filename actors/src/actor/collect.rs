@@ -9,10 +9,12 @@ use anyhow::Context;
 use promptpick_common::protocol::{self, EndReason, RolloutChunk};
 use tch::Tensor;
 
+use super::exploration_noise::ExplorationNoise;
 use super::policy::ActingPolicy;
 use crate::sim::{ACTION_DIM, EpisodeEnd, EpisodeSummary, Shard, StepOutput, TEACHER_OBS_DIM};
 
-/// Reusable buffers of one chunk, so the hot loop does not allocate per step.
+/// Reusable buffers of one chunk, so the hot loop does not allocate per step, and the exploration
+/// noise, whose episodes run on across chunks.
 pub struct ChunkBuffers {
     obs: Vec<f32>,
     actions: Vec<f32>,
@@ -25,6 +27,7 @@ pub struct ChunkBuffers {
     clipped: Vec<f32>,
     done: Vec<u8>,
     out: StepOutput,
+    noise: ExplorationNoise,
 }
 
 impl ChunkBuffers {
@@ -42,6 +45,7 @@ impl ChunkBuffers {
             clipped: vec![0.0; envs * a],
             done: vec![0; envs],
             out: StepOutput::default(),
+            noise: ExplorationNoise::new(envs, a),
         }
     }
 }
@@ -74,7 +78,8 @@ pub fn collect_chunk(
         buf.obs[t * m * d..(t + 1) * m * d].copy_from_slice(&buf.step_obs);
         let obs = Tensor::from_slice(&buf.step_obs).view([m as i64, d as i64]);
         let seed = header.sample_seed.wrapping_mul(1_000_003).wrapping_add(t as i64);
-        let act = policy.net.act(&obs, policy.state.as_ref(), seed).context("policy act")?;
+        let eps = buf.noise.next(policy.net.config.action_noise_correlation, seed as u64);
+        let act = policy.net.act_with_noise(&obs, policy.state.as_ref(), eps).context("policy act")?;
         policy.state = act.state;
         copy_into(&act.action, &mut buf.actions[t * m * a..(t + 1) * m * a])?;
         copy_into(&act.log_prob, &mut buf.log_probs[t * m..(t + 1) * m])?;
@@ -92,6 +97,7 @@ pub fn collect_chunk(
             *done = (terminated || truncated) as u8;
         }
         policy.reset_done(&buf.done).context("reset recurrent state")?;
+        buf.noise.restart_where(&buf.done);
         episodes.extend(buf.out.finished.iter().map(episode_to_wire));
     }
     shard.teacher_obs(&mut buf.step_obs);

@@ -4,6 +4,7 @@ mod collect;
 mod config;
 pub mod distill_collect;
 pub mod distill_run;
+mod exploration_noise;
 mod metrics;
 pub mod policy;
 mod run;

@@ -109,8 +109,10 @@ impl ActorCritic {
                 Some(Lstm::new(config.obs_dim, config.lstm_hidden, device)?),
             ),
         };
-        let log_std =
-            Tensor::f_full([config.action_dim], config.init_log_std, (Kind::Float, device))?.set_requires_grad(true);
+        let init: Vec<f32> = (0..config.action_dim as usize)
+            .map(|i| config.init_log_std_per_dim.get(i).copied().unwrap_or(config.init_log_std) as f32)
+            .collect();
+        let log_std = Tensor::from_slice(&init).f_to_device(device)?.set_requires_grad(true);
         Ok(Self {
             actor: Mlp::new(head_in, &config.hidden, config.action_dim, device)?,
             critic: Mlp::new(head_in, &config.hidden, 1, device)?,
@@ -236,10 +238,22 @@ impl ActorCritic {
 
     /// Samples actions for a rollout step; the same `seed`, inputs and weights give the same actions.
     pub fn act(&self, obs: &Tensor, state: Option<&RecurrentState>, seed: i64) -> Result<ActOutput, ModelError> {
+        let count = obs.size().first().copied().unwrap_or(0).max(0) * self.config.action_dim;
+        self.act_with_noise(obs, state, &gaussian::standard_normal(seed as u64, count as usize))
+    }
+
+    /// Actions `μ + σ ε` for the caller's unit-variance noise `eps` (`[B, A]` row-major), e.g.
+    /// temporally correlated noise; `log_prob` is the per-step Gaussian density either way.
+    pub fn act_with_noise(
+        &self,
+        obs: &Tensor,
+        state: Option<&RecurrentState>,
+        eps: &[f32],
+    ) -> Result<ActOutput, ModelError> {
         let (mean, value, state) = self.step(obs, state)?;
         let _guard = tch::no_grad_guard();
         let log_std = self.log_std.f_detach()?;
-        let action = gaussian::sample(&mean, &log_std, seed)?;
+        let action = gaussian::sample_with_noise(&mean, &log_std, eps)?;
         let log_prob = gaussian::log_prob(&action, &mean, &log_std)?;
         Ok(ActOutput { action, log_prob, value, mean, state })
     }

@@ -31,6 +31,15 @@ pub struct ModelConfig {
     /// Initial value of the state-independent log standard deviation of the actions; 0 means σ = 1,
     /// as rsl_rl's `init_noise_std = 1.0`.
     pub init_log_std: f64,
+    /// Per action dimension initial log standard deviations (arm joints, then hand servos),
+    /// overriding `init_log_std` when given; empty (the default) means `init_log_std` everywhere.
+    pub init_log_std_per_dim: Vec<f64>,
+    /// Step-to-step correlation ρ of the exploration noise while collecting rollouts: each env's
+    /// noise follows ε_t = ρ ε_{t−1} + √(1−ρ²) ξ_t (unit variance at every step, restarted with
+    /// each episode), so a sustained push — fingers kept closing, the arm kept rising — is drawn
+    /// far more often than with independent steps. 0 is the usual white noise. PPO's ratio uses
+    /// the per-step Gaussian density either way (colored-noise PPO, Hollenstein et al. 2024).
+    pub action_noise_correlation: f64,
     /// Normalised observations are clipped to ±this many standard deviations.
     pub obs_clip: f64,
     /// Whether the running observation normaliser is applied (stats are saved either way).
@@ -48,6 +57,8 @@ impl Default for ModelConfig {
             hidden: vec![768, 512, 256],
             lstm_hidden: 768,
             init_log_std: 0.0,
+            init_log_std_per_dim: Vec::new(),
+            action_noise_correlation: 0.0,
             obs_clip: 5.0,
             normalize_obs: true,
             normalize_value: true,
@@ -109,6 +120,22 @@ impl ModelConfig {
         }
         if self.kind == NetKind::Lstm && self.lstm_hidden <= 0 {
             return Err(format!("model: lstm_hidden must be positive, got {}", self.lstm_hidden));
+        }
+        if !self.init_log_std_per_dim.is_empty() && self.init_log_std_per_dim.len() as i64 != self.action_dim {
+            return Err(format!(
+                "model: init_log_std_per_dim has {} values, expected none or action_dim = {}",
+                self.init_log_std_per_dim.len(),
+                self.action_dim
+            ));
+        }
+        if self.init_log_std_per_dim.iter().any(|v| !v.is_finite()) {
+            return Err(format!("model: init_log_std_per_dim must be finite, got {:?}", self.init_log_std_per_dim));
+        }
+        if !(0.0..1.0).contains(&self.action_noise_correlation) {
+            return Err(format!(
+                "model: action_noise_correlation must lie in [0, 1), got {}",
+                self.action_noise_correlation
+            ));
         }
         if self.obs_clip.is_nan() || self.obs_clip <= 0.0 {
             return Err(format!("model: obs_clip must be positive, got {}", self.obs_clip));

@@ -35,10 +35,22 @@ pub fn kl_divergence(
 /// A sample `μ + σ ε` with ε drawn from a ChaCha generator seeded with `seed`: the same seed and
 /// inputs give the same actions on any thread, whatever else uses libtorch's global generator.
 pub fn sample(mean: &Tensor, log_std: &Tensor, seed: i64) -> Result<Tensor, ModelError> {
+    let count: i64 = mean.size().iter().product();
+    sample_with_noise(mean, log_std, &standard_normal(seed as u64, count.max(0) as usize))
+}
+
+/// `μ + σ ε` for given unit-variance noise `eps` (one value per element of `mean`, row-major).
+pub fn sample_with_noise(mean: &Tensor, log_std: &Tensor, eps: &[f32]) -> Result<Tensor, ModelError> {
     let shape = mean.size();
     let count: i64 = shape.iter().product();
-    let eps = standard_normal(seed as u64, count.max(0) as usize);
-    let eps = Tensor::from_slice(&eps).f_reshape(&shape)?.f_to_device(mean.device())?.f_to_kind(mean.kind())?;
+    if eps.len() as i64 != count {
+        return Err(ModelError::Input {
+            what: "exploration noise",
+            expected: format!("{count} values (the action batch)"),
+            found: format!("{} values", eps.len()),
+        });
+    }
+    let eps = Tensor::from_slice(eps).f_reshape(&shape)?.f_to_device(mean.device())?.f_to_kind(mean.kind())?;
     Ok(mean.f_add(&eps.f_mul(&log_std.f_exp()?)?)?)
 }
 

@@ -116,3 +116,17 @@ fn config_rejects_unknown_keys() {
     let parsed: Result<ModelConfig, _> = serde_json::from_str(r#"{"kind":"mlp","hiden":[4]}"#);
     assert!(parsed.is_err());
 }
+
+#[test]
+fn per_dimension_initial_log_std_overrides_the_scalar_and_needs_one_value_per_action() -> Result<(), ModelError> {
+    let config = ModelConfig { init_log_std: -1.0, init_log_std_per_dim: vec![-1.0, -0.5, 0.0], ..tiny(NetKind::Mlp) };
+    config.validate().map_err(|e| ModelError::Input { what: "config", expected: "valid".into(), found: e })?;
+    let net = ActorCritic::new(&config, Device::Cpu, 3)?;
+    assert_eq!(Vec::<f32>::try_from(&net.log_std)?, vec![-1.0, -0.5, 0.0]);
+    let scalar = ActorCritic::new(&ModelConfig { init_log_std: -1.0, ..tiny(NetKind::Mlp) }, Device::Cpu, 3)?;
+    assert_eq!(Vec::<f32>::try_from(&scalar.log_std)?, vec![-1.0; 3]);
+    let short = ModelConfig { init_log_std_per_dim: vec![0.0; 2], ..tiny(NetKind::Mlp) };
+    let err = short.validate().expect_err("two values for three actions");
+    assert!(err.contains("init_log_std_per_dim") && err.contains('3'), "{err}");
+    Ok(())
+}
