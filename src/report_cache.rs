@@ -1,8 +1,9 @@
 //! The cells of `promptpick report` kept on disk (`<out>/cells/<run>__<scene>-<objects>-<split>.json`)
 //! so that a report can be extended — another run, the bin half later — without evaluating again
-//! what it already has. A cell is reused only when the policy file's bytes and the evaluation
-//! budget (episodes, seeds, envs) are exactly those it was made with; evaluations are deterministic
-//! for a seed, so a reused cell is the number a fresh evaluation would give.
+//! what it already has. A cell is reused only when the policy file's bytes, the evaluation
+//! budget (episodes, seeds, envs) and the simulator's revision are exactly those it was made with;
+//! evaluations are deterministic for a seed, so a reused cell is the number a fresh evaluation
+//! would give.
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -21,6 +22,10 @@ pub struct CellKey {
     pub episodes: usize,
     pub seeds: Vec<u64>,
     pub envs: usize,
+    /// `promptpick_actors::sim::SIMULATOR_REVISION` when the cell was made (0 in cells written
+    /// before the field existed, which therefore never match).
+    #[serde(default)]
+    pub simulator_revision: u32,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -43,6 +48,7 @@ impl CellKey {
             episodes,
             seeds: seeds.to_vec(),
             envs,
+            simulator_revision: promptpick_actors::sim::SIMULATOR_REVISION,
         })
     }
 }
@@ -78,7 +84,7 @@ impl CellCache {
         match serde_json::from_str::<CachedCell>(&text) {
             Ok(c) if c.key == *key => Some(c.report),
             Ok(_) => {
-                tracing::info!(path = %path.display(), "cached cell made from another policy or budget: evaluating again");
+                tracing::info!(path = %path.display(), "cached cell made from another policy, budget or simulator: evaluating again");
                 None
             }
             Err(e) => {
@@ -139,6 +145,8 @@ mod tests {
         assert_eq!(cache.get("run", (SceneKind::Bin, 3, Split::Test), &key), None);
         assert_eq!(cache.get("other", cell, &key), None);
         assert_eq!(cache.get("run", cell, &CellKey::new(&policy, 20, &[1, 2], 4)?), None);
+        let older_simulator = CellKey { simulator_revision: key.simulator_revision - 1, ..key.clone() };
+        assert_eq!(cache.get("run", cell, &older_simulator), None);
         std::fs::write(&policy, b"weights v2")?;
         assert_eq!(cache.get("run", cell, &CellKey::new(&policy, 10, &[1, 2], 4)?), None);
         // A damaged cell file is evaluated again rather than trusted.

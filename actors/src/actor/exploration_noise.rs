@@ -2,7 +2,8 @@
 //! dimension. With correlation ρ each env's noise follows the AR(1) process
 //! ε_t = ρ ε_{t−1} + √(1−ρ²) ξ_t, ξ_t ~ N(0, 1), started afresh with every episode: every step's
 //! noise is still N(0, 1) — the density PPO's ratio uses — but a push in one direction lasts about
-//! (1+ρ)/(1−ρ) steps instead of one. ρ = 0 gives exactly the white noise of `gaussian::sample`.
+//! (1+ρ)/(1−ρ) steps instead of one. ρ = 0 gives exactly the white noise `ActorCritic::act` draws
+//! for the same seed.
 
 use promptpick_common::models::gaussian::standard_normal;
 

@@ -31,6 +31,12 @@ mod test_objects;
 #[cfg(test)]
 mod tests;
 
+/// Revision of what a policy evaluation measures: physics, scenes, observations, rewards,
+/// terminations. Raise it with any change that can move an evaluated rate, so results cached
+/// against the old simulator (`promptpick report`'s cells) are evaluated again.
+/// 1: session 11's bin (walls' contacts never recycled).
+pub const SIMULATOR_REVISION: u32 = 1;
+
 pub use config::{HandConfig, HandModel, RewardWeights, SceneKind, SimConfig, SolverConfig};
 pub use privileged::PrivilegedState;
 pub use rewards::RewardTerms;

@@ -32,14 +32,9 @@ pub fn kl_divergence(
     Ok(per_dim.f_sum_dim_intlist(-1, false, Kind::Float)?)
 }
 
-/// A sample `μ + σ ε` with ε drawn from a ChaCha generator seeded with `seed`: the same seed and
-/// inputs give the same actions on any thread, whatever else uses libtorch's global generator.
-pub fn sample(mean: &Tensor, log_std: &Tensor, seed: i64) -> Result<Tensor, ModelError> {
-    let count: i64 = mean.size().iter().product();
-    sample_with_noise(mean, log_std, &standard_normal(seed as u64, count.max(0) as usize))
-}
-
-/// `μ + σ ε` for given unit-variance noise `eps` (one value per element of `mean`, row-major).
+/// A sample `μ + σ ε` for given unit-variance noise `eps` (one value per element of `mean`,
+/// row-major), e.g. from [`standard_normal`]: a ChaCha generator seeded per step gives the same
+/// actions on any thread, whatever else uses libtorch's global generator.
 pub fn sample_with_noise(mean: &Tensor, log_std: &Tensor, eps: &[f32]) -> Result<Tensor, ModelError> {
     let shape = mean.size();
     let count: i64 = shape.iter().product();

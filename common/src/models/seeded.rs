@@ -6,7 +6,7 @@
 //! initialisation therefore goes through [`with_seed`], which holds one lock from the reseed to the
 //! last draw (unlocked draws elsewhere can still interleave, so only these sections are
 //! reproducible under threads). Sampling on the rollout path does not use the global generator at
-//! all (see `gaussian::sample`).
+//! all (see `gaussian::sample_with_noise`).
 use std::sync::Mutex;
 
 static GLOBAL_GENERATOR: Mutex<()> = Mutex::new(());
