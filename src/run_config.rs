@@ -198,15 +198,21 @@ impl RunConfig {
                 (path.display().to_string(), text)
             }
         };
+        let mut config = Self::parse_with_overrides(&text, &source, overrides)?;
+        if config.preset.is_empty() {
+            config.preset = preset.to_string();
+        }
+        Ok(config)
+    }
+
+    /// `text` (from `source`, for messages) with `--set` overrides applied, deserialised and validated.
+    fn parse_with_overrides(text: &str, source: &str, overrides: &[String]) -> anyhow::Result<Self> {
         let mut doc: toml::Table = text.parse().with_context(|| format!("{source}: not valid TOML"))?;
         for o in overrides {
             apply_override(&mut doc, o)?;
         }
-        let mut config: RunConfig =
+        let config: RunConfig =
             toml::Value::Table(doc).try_into().with_context(|| format!("{source} (with --set overrides)"))?;
-        if config.preset.is_empty() {
-            config.preset = preset.to_string();
-        }
         config.validate()?;
         Ok(config)
     }
@@ -223,14 +229,7 @@ impl RunConfig {
     /// editing its `config.toml` by hand (the learner logs what differs from the checkpoint).
     pub fn load_for_resume(path: &Path, overrides: &[String]) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let mut doc: toml::Table = text.parse().with_context(|| format!("{}: not valid TOML", path.display()))?;
-        for o in overrides {
-            apply_override(&mut doc, o)?;
-        }
-        let config: RunConfig =
-            toml::Value::Table(doc).try_into().with_context(|| format!("{} (with --set overrides)", path.display()))?;
-        config.validate()?;
-        Ok(config)
+        Self::parse_with_overrides(&text, &path.display().to_string(), overrides)
     }
 
     pub fn to_toml(&self) -> anyhow::Result<String> {
