@@ -23,6 +23,9 @@ pub struct EvalSpec {
     pub episodes: usize,
     pub seeds: Vec<u64>,
     pub num_envs: usize,
+    /// Diagnostic: every episode begins after this many scripted control steps (a head start,
+    /// `actors::sim::head_start`); 0, the task's evaluation, starts every episode at the reset.
+    pub head_start_steps: u32,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,6 +48,10 @@ pub struct EvalReport {
     pub mean_return: f64,
     pub per_seed: Vec<(u64, f64, f64)>,
     pub per_object: Vec<ObjectRow>,
+    /// The spec's `head_start_steps`: nonzero marks a diagnostic from scripted head starts, not
+    /// the task's result.
+    #[serde(default)]
+    pub head_start_steps: u32,
 }
 
 /// A policy file's network: a teacher or a student.
@@ -181,6 +188,11 @@ pub fn evaluate(policy: &mut dyn EvalPolicy, spec: &EvalSpec) -> anyhow::Result<
     for &seed in &spec.seeds {
         let mut shard = Shard::new(&spec.sim, spec.objects.clone(), spec.num_envs, seed)?;
         let m = spec.num_envs;
+        if spec.head_start_steps > 0 {
+            for e in 0..m {
+                shard.head_start(e, spec.head_start_steps);
+            }
+        }
         let mut actions = vec![0.0f32; m * 11];
         let mut out = StepOutput::default();
         let mut done_per_env = vec![0usize; m];
@@ -192,6 +204,9 @@ pub fn evaluate(policy: &mut dyn EvalPolicy, spec: &EvalSpec) -> anyhow::Result<
             let mut done = vec![0u8; m];
             for e in &out.finished {
                 done[e.env] = 1;
+                if spec.head_start_steps > 0 {
+                    shard.head_start(e.env, spec.head_start_steps);
+                }
                 if done_per_env[e.env] >= per_env {
                     continue;
                 }
@@ -226,6 +241,7 @@ pub fn evaluate(policy: &mut dyn EvalPolicy, spec: &EvalSpec) -> anyhow::Result<
         goal_std,
         mean_return: returns.iter().sum::<f64>() / returns.len().max(1) as f64,
         per_seed,
+        head_start_steps: spec.head_start_steps,
         per_object: objects
             .into_iter()
             .map(|(name, (n, l, g))| ObjectRow {

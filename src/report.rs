@@ -84,6 +84,7 @@ fn evaluate_run(run: &Path, spec: &ReportSpec, objects: &Arc<ObjectSet>) -> anyh
             episodes: spec.episodes,
             seeds: spec.seeds.clone(),
             num_envs: spec.envs,
+            head_start_steps: 0,
         }
     };
     // Each cell is stored as soon as it is done, so an interrupted report loses at most one.

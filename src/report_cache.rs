@@ -127,6 +127,7 @@ mod tests {
             mean_return: 3.0,
             per_seed: vec![(1, 0.5, 0.2), (2, 0.3, 0.2)],
             per_object: Vec::new(),
+            head_start_steps: 0,
         }
     }
 

@@ -37,6 +37,7 @@ pub fn actor_config(
         metrics_addr,
         torch_threads: run.cluster.actor_torch_threads,
         heartbeat_seconds: 2.0,
+        head_start: run.head_start,
     }
 }
 

@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::overrides::apply_override;
 use crate::student_stage::{Stage, StudentStageConfig};
+use promptpick_actors::actor::head_start::HeadStartConfig;
 use promptpick_actors::camera::CameraConfig;
 
 /// Presets shipped with the binary, so `--preset NAME` works from any directory.
@@ -73,6 +74,10 @@ pub struct RunConfig {
     /// Scripted-grasp demonstrations for demo-augmented PPO (off by default).
     #[serde(default)]
     pub demos: DemoRecordingConfig,
+    /// Scripted head starts for a share of the training episodes (a start-state curriculum; off by
+    /// default). Evaluation always starts from the reset.
+    #[serde(default)]
+    pub head_start: HeadStartConfig,
 }
 
 /// `[demos]`: a fresh `promptpick train` run records the scripted grasp's lifted episodes on the
@@ -180,6 +185,7 @@ impl Default for RunConfig {
             student: StudentStageConfig::default(),
             camera: CameraConfig::default(),
             demos: DemoRecordingConfig::default(),
+            head_start: HeadStartConfig::default(),
         }
     }
 }
@@ -245,6 +251,11 @@ impl RunConfig {
         self.ppo.validate().map_err(|e| anyhow::anyhow!("ppo: {e}"))?;
         self.model.validate().map_err(|e| anyhow::anyhow!("model: {e}"))?;
         self.camera.validate().map_err(|e| anyhow::anyhow!("camera: {e}"))?;
+        self.head_start.validate().map_err(|e| anyhow::anyhow!("head_start: {e}"))?;
+        anyhow::ensure!(
+            self.head_start.probability == 0.0 || self.stage == Stage::Teacher,
+            "head_start is for teacher training (stage = \"teacher\"); the student stage starts every episode at the reset"
+        );
         if self.stage == Stage::Student {
             self.student.validate(self.camera.cloud_points)?;
             let per_version = self.student.chunks_per_version as usize * c.envs_per_actor * c.rollout_steps;
@@ -315,6 +326,21 @@ mod tests {
         assert!(format!("{err:#}").contains("demos.episodes_per_object"), "{err:#}");
         let ok = RunConfig::resolve("tabletop-1-dapg", &[]).unwrap();
         assert!(ok.ppo.demos.enabled() && ok.demos.episodes_per_object > 0);
+    }
+
+    #[test]
+    fn head_starts_are_validated_and_kept_to_the_teacher_stage() {
+        let c = RunConfig::resolve("tabletop-1", &["head_start.probability=0.5".into()]).unwrap();
+        assert_eq!(c.head_start.probability, 0.5);
+        let err = RunConfig::resolve("tabletop-1", &["head_start.probability=2.0".into()]).unwrap_err();
+        assert!(format!("{err:#}").contains("head_start: probability"), "{err:#}");
+        let err = RunConfig::resolve("smoke", &["head_start.max_steps=0".into()]).unwrap_err();
+        assert!(format!("{err:#}").contains("max_steps"), "{err:#}");
+        let teacher = tempfile::NamedTempFile::new().unwrap();
+        let student =
+            ["head_start.probability=0.5".to_string(), format!("student.teacher={}", teacher.path().display())];
+        let err = RunConfig::resolve("smoke-student", &student).unwrap_err();
+        assert!(format!("{err:#}").contains("teacher training"), "{err:#}");
     }
 
     #[test]

@@ -32,6 +32,7 @@ fn a_student_is_evaluated_with_the_segmenter_in_the_loop() -> Res {
         episodes: 6,
         seeds: vec![3, 4],
         num_envs: 3,
+        head_start_steps: 0,
     };
     let service = ServiceConfig { run: "eval-student-test".into(), ..ServiceConfig::default() };
     let report = with_loopback_segmenter(service, |segment| {
@@ -120,8 +121,14 @@ fn student_acts_alike_in_collection_and_in_eval() -> Res {
         )?;
         let lifted = chunk.episodes.iter().filter(|e| e.lifted).count();
         let collected = (lifted, chunk.episodes.len());
-        let spec =
-            EvalSpec { sim: sim.clone(), objects: objects.clone(), episodes: 32, seeds: vec![seed], num_envs: envs };
+        let spec = EvalSpec {
+            sim: sim.clone(),
+            objects: objects.clone(),
+            episodes: 32,
+            seeds: vec![seed],
+            num_envs: envs,
+            head_start_steps: 0,
+        };
         let report = evaluate(&mut StudentEval::new(&net, &camera, Box::new(&mut segment)), &spec)?;
         anyhow::Ok((collected, report.lifted))
     })?;

@@ -179,6 +179,11 @@ pub struct EvalCmd {
     /// run directory); without one, the built-in defaults.
     #[arg(long)]
     pub run_config: Option<PathBuf>,
+    /// Diagnostic, not the task's result: begin every episode after this many control steps of
+    /// the scripted grasp (stopping once it has closed the hand), as training's `[head_start]`
+    /// does for some episodes. 0 (default) starts at the reset.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=200))]
+    pub head_start_steps: u32,
     #[arg(long)]
     pub json: bool,
 }
@@ -282,6 +287,7 @@ pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
         episodes: cmd.budget.episodes,
         seeds: cmd.budget.seed_list(),
         num_envs: cmd.budget.envs,
+        head_start_steps: cmd.head_start_steps,
     };
     let report = match &policy {
         LoadedPolicy::Teacher(net) => evaluate(&mut TeacherEval::new(net), &spec)?,

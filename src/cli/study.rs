@@ -94,6 +94,7 @@ pub fn study_cmd(cmd: StudyCmd) -> anyhow::Result<()> {
                 episodes: budget.episodes,
                 seeds: budget.seed_list(),
                 num_envs: budget.envs,
+                head_start_steps: 0,
             };
             let service = ServiceConfig { run: "robustness".into(), metrics_addr: None, ..segmenter };
             let spec = RobustnessSpec { eval, camera, service, miss_scales, switch_scales, policy, out };

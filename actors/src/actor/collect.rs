@@ -10,11 +10,12 @@ use promptpick_common::protocol::{self, EndReason, RolloutChunk};
 use tch::Tensor;
 
 use super::exploration_noise::ExplorationNoise;
+use super::head_start::HeadStartSampler;
 use super::policy::ActingPolicy;
 use crate::sim::{ACTION_DIM, EpisodeEnd, EpisodeSummary, Shard, StepOutput, TEACHER_OBS_DIM};
 
-/// Reusable buffers of one chunk, so the hot loop does not allocate per step, and the exploration
-/// noise, whose episodes run on across chunks.
+/// Reusable buffers of one chunk, so the hot loop does not allocate per step, the exploration
+/// noise, whose episodes run on across chunks, and the head starts given to reset envs.
 pub struct ChunkBuffers {
     obs: Vec<f32>,
     actions: Vec<f32>,
@@ -28,10 +29,11 @@ pub struct ChunkBuffers {
     done: Vec<u8>,
     out: StepOutput,
     noise: ExplorationNoise,
+    head_start: HeadStartSampler,
 }
 
 impl ChunkBuffers {
-    pub fn new(steps: usize, envs: usize) -> Self {
+    pub fn new(steps: usize, envs: usize, head_start: HeadStartSampler) -> Self {
         let (d, a) = (TEACHER_OBS_DIM, ACTION_DIM);
         Self {
             obs: vec![0.0; steps * envs * d],
@@ -46,6 +48,7 @@ impl ChunkBuffers {
             done: vec![0; envs],
             out: StepOutput::default(),
             noise: ExplorationNoise::new(envs, a),
+            head_start,
         }
     }
 }
@@ -98,6 +101,10 @@ pub fn collect_chunk(
         }
         policy.reset_done(&buf.done).context("reset recurrent state")?;
         buf.noise.restart_where(&buf.done);
+        // Before the next observation is taken, so the policy's first step sees the hand-over state.
+        for f in &buf.out.finished {
+            buf.head_start.after_reset(shard, f.env);
+        }
         episodes.extend(buf.out.finished.iter().map(episode_to_wire));
     }
     shard.teacher_obs(&mut buf.step_obs);
@@ -169,5 +176,6 @@ pub fn episode_to_wire(e: &EpisodeSummary) -> protocol::EpisodeSummary {
             EpisodeEnd::Unstable => EndReason::SimulationFault,
         },
         object: e.object.clone(),
+        head_start_steps: e.head_start_steps,
     }
 }

@@ -33,4 +33,7 @@ pub struct ActorConfig {
     pub torch_threads: i32,
     /// Seconds between heartbeats.
     pub heartbeat_seconds: f64,
+    /// Scripted head starts for a share of the episodes (training's start-state curriculum).
+    #[serde(default)]
+    pub head_start: super::head_start::HeadStartConfig,
 }

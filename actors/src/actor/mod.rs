@@ -5,6 +5,7 @@ mod config;
 pub mod distill_collect;
 pub mod distill_run;
 mod exploration_noise;
+pub mod head_start;
 mod metrics;
 pub mod policy;
 mod run;

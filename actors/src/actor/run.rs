@@ -16,6 +16,7 @@ use tokio::sync::watch;
 
 use super::collect::{ChunkBuffers, ChunkHeader, collect_chunk};
 use super::config::ActorConfig;
+use super::head_start::HeadStartSampler;
 use super::metrics::ActorMetrics;
 use super::policy::ActingPolicy;
 use crate::objects;
@@ -24,6 +25,7 @@ use crate::sim::{ACTION_DIM, Shard, TEACHER_OBS_DIM};
 /// Runs one actor until `shutdown` turns true, the learner sends `Stop`, or an error occurs.
 pub async fn run(config: ActorConfig, mut shutdown: watch::Receiver<bool>) -> anyhow::Result<()> {
     tch::set_num_threads(config.torch_threads.max(1));
+    config.head_start.validate().map_err(|e| anyhow::anyhow!("head_start: {e}"))?;
     let run_id = RunId::new(config.run_id.clone())?;
     let actor_id = NodeId::new(config.actor_id.clone())?;
     let objects = objects::load_or_builtin(config.objects_file.as_deref())?;
@@ -95,7 +97,10 @@ pub async fn run(config: ActorConfig, mut shutdown: watch::Receiver<bool>) -> an
     tracing::info!(version = first.version, "acting with the learner's weights");
 
     let heartbeat = spawn_heartbeats(&config, session.clone(), &run_id, &actor_id, wire.clone(), metrics.clone())?;
-    let mut state = Some((shard, ChunkBuffers::new(config.rollout_steps, config.num_envs)));
+    let mut state = Some((
+        shard,
+        ChunkBuffers::new(config.rollout_steps, config.num_envs, HeadStartSampler::new(config.head_start, config.seed)),
+    ));
     let rollout_key = keys::rollouts(&run_id, &actor_id);
     let mut chunk_seq = 0u64;
     let result: anyhow::Result<()> = async {

@@ -38,6 +38,8 @@ pub struct Episode {
     pub prev: Option<RewardInputs>,
     /// Lowest OBB point of the target when the episode started.
     pub start_low_z: f32,
+    /// Control steps of a scripted head start before the policy took over (0: a normal start).
+    pub head_start_steps: u32,
 }
 
 /// What one control step produced.
@@ -121,6 +123,14 @@ impl Env {
         self.target = self.choose_target(plan.first.is_some());
         self.goal = self.sample_goal();
         self.episode = Episode { start_low_z: self.target_low_z(), ..Episode::default() };
+        self.episode.prev = Some(self.reward_inputs());
+    }
+
+    /// Start the episode afresh from the current state, as if it had just been reset here: steps,
+    /// reward terms and success latches from zero, the shaping potentials taken from now (so what
+    /// brought the env here pays nothing), the support height kept from the reset.
+    pub fn restart_episode_here(&mut self, head_start_steps: u32) {
+        self.episode = Episode { start_low_z: self.episode.start_low_z, head_start_steps, ..Episode::default() };
         self.episode.prev = Some(self.reward_inputs());
     }
 

@@ -14,6 +14,7 @@ pub mod demos;
 pub mod env;
 pub mod hand;
 pub mod hand_clearance;
+pub mod head_start;
 pub mod kinematics;
 pub mod obs;
 pub mod privileged;
@@ -24,6 +25,8 @@ pub mod scripted;
 pub mod shard;
 pub mod world;
 
+#[cfg(test)]
+mod head_start_tests;
 #[cfg(test)]
 mod kinematic_hand_tests;
 #[cfg(test)]

@@ -315,6 +315,11 @@ impl ScriptedGrasp {
         self.retries
     }
 
+    /// Whether the hand has closed on the target and the script has begun (or given up) lifting it.
+    pub fn has_closed(&self) -> bool {
+        matches!(self.phase, Phase::Lift | Phase::Carry | Phase::Release)
+    }
+
     /// Name of the current phase (for traces).
     pub fn phase_name(&self) -> &'static str {
         match self.phase {

@@ -41,6 +41,8 @@ pub struct EpisodeSummary {
     pub lifted: bool,
     pub goal: bool,
     pub end: EpisodeEnd,
+    /// Scripted control steps before the policy took over (0: a normal start; see `head_start`).
+    pub head_start_steps: u32,
 }
 
 /// Per-env results of one `Shard::step`.
@@ -157,6 +159,7 @@ impl Shard {
                     lifted: ep.lifted,
                     goal: ep.goal_reached,
                     end,
+                    head_start_steps: ep.head_start_steps,
                 });
                 self.reset_env(i);
             }
@@ -167,6 +170,19 @@ impl Shard {
     pub fn reset_env(&mut self, i: usize) {
         let plan = SpawnPlan { shapes: &self.shapes, pool: &self.pool, first: self.first };
         self.envs[i].reset(&self.config, &plan);
+    }
+
+    /// Give env `i`, just reset, a scripted head start of at most `max_steps` control steps
+    /// (training only, see `head_start`); returns the steps taken. An env the script ended is
+    /// reset again and starts normally (0).
+    pub fn head_start(&mut self, i: usize, max_steps: u32) -> u32 {
+        match super::head_start::drive(&mut self.envs[i], &self.config, max_steps) {
+            super::head_start::HeadStart::HandedOver { steps } => steps,
+            super::head_start::HeadStart::Ended => {
+                self.reset_env(i);
+                0
+            }
+        }
     }
 
     /// Fill the camera's view of env `env`.

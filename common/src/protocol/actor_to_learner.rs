@@ -73,6 +73,10 @@ pub struct EpisodeSummary {
     pub end_reason: EndReason,
     /// Name of the target object (as in the object table).
     pub object: String,
+    /// Control steps a scripted head start drove before the policy took over (training's
+    /// start-state curriculum, `[head_start]`); 0 or absent: the episode began at the reset.
+    #[serde(default)]
+    pub head_start_steps: u32,
 }
 
 /// T steps of M environments collected with one policy version.

@@ -51,6 +51,7 @@ pub fn rollout(t: u32, m: u32, d: u32, a: u32, hidden: Option<u32>) -> RolloutCh
             goal: false,
             end_reason: EndReason::TimeOut,
             object: "003_cracker_box".into(),
+            head_start_steps: 7,
         }],
         collect_seconds: 0.25,
     }

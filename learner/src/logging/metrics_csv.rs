@@ -1,6 +1,7 @@
 //! `metrics.csv`: one row per learner iteration, columns fixed when the run starts. A resumed run
 //! appends to the same file after checking that the header matches, so a run's history stays in one
-//! table whatever the number of restarts.
+//! table whatever the number of restarts. A file written before columns were added at the end
+//! (its header a prefix of this run's) is widened first, the old rows padded with `NaN`.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, BufWriter, Write};
@@ -31,7 +32,9 @@ impl MetricsCsv {
             let mut first = String::new();
             BufReader::new(File::open(path).map_err(io)?).read_line(&mut first).map_err(io)?;
             let first = first.trim_end();
-            if !first.is_empty() && first != header {
+            if !first.is_empty() && header.starts_with(&format!("{first},")) {
+                widen(path, first.split(',').count(), columns).map_err(io)?;
+            } else if !first.is_empty() && first != header {
                 return Err(MetricsCsvError::HeaderMismatch {
                     path: path.to_path_buf(),
                     found: first.to_string(),
@@ -69,6 +72,23 @@ impl MetricsCsv {
     }
 }
 
+/// Rewrites `path` (a header of `old_width` columns) under `columns`, padding each row with `NaN`
+/// for the new trailing columns; atomic (a temporary file renamed over the old one).
+fn widen(path: &Path, old_width: usize, columns: &[&str]) -> std::io::Result<()> {
+    let text = std::fs::read_to_string(path)?;
+    let pad = ",NaN".repeat(columns.len().saturating_sub(old_width));
+    let mut out = columns.join(",");
+    out.push('\n');
+    for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        out.push_str(line);
+        out.push_str(&pad);
+        out.push('\n');
+    }
+    let tmp = path.with_extension("csv.widen");
+    std::fs::write(&tmp, out)?;
+    std::fs::rename(&tmp, path)
+}
+
 /// Reads a metrics file back as (columns, rows); used for plots and the report command.
 pub fn read_metrics_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), MetricsCsvError> {
     let io = |source| MetricsCsvError::Io { path: path.to_path_buf(), source };
@@ -95,6 +115,23 @@ mod tests {
         let (cols, rows) = read_metrics_csv(&path).unwrap();
         assert_eq!(cols, vec!["iteration", "return"]);
         assert_eq!(rows, vec![vec![1.0, 0.5], vec![2.0, 0.75]]);
+    }
+
+    #[test]
+    fn a_file_from_before_new_trailing_columns_is_widened_and_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("metrics.csv");
+        MetricsCsv::open(&path, &["iteration", "return"]).unwrap().append(&[1.0, 0.5]).unwrap();
+        MetricsCsv::open(&path, &["iteration", "return", "share"]).unwrap().append(&[2.0, 0.75, 0.25]).unwrap();
+        let (cols, rows) = read_metrics_csv(&path).unwrap();
+        assert_eq!(cols, vec!["iteration", "return", "share"]);
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0][..2], [1.0, 0.5]);
+        assert!(rows[0][2].is_nan());
+        assert_eq!(rows[1], vec![2.0, 0.75, 0.25]);
+        // A header that is not a prefix (a column renamed) is still refused.
+        let err = MetricsCsv::open(&path, &["iteration", "loss", "share"]).err().unwrap();
+        assert!(matches!(err, MetricsCsvError::HeaderMismatch { .. }), "{err}");
     }
 
     #[test]

@@ -1,5 +1,8 @@
 //! Rolling statistics of finished episodes for logs, progress and metrics.csv: the mean return,
-//! length, success rates and each reward term over the most recent episodes.
+//! length, success rates and each reward term over the most recent episodes. Episodes that began
+//! with a scripted head start (`[head_start]`) are kept apart: every rate of the task is measured
+//! on episodes the policy played from the reset, and the head-started ones get their own share and
+//! lifted rate.
 
 use std::collections::{BTreeMap, VecDeque};
 
@@ -7,13 +10,19 @@ use promptpick_common::protocol::{EndReason, EpisodeSummary};
 
 pub struct EpisodeWindow {
     capacity: usize,
+    /// The newest episodes that started at the reset.
     recent: VecDeque<EpisodeSummary>,
+    /// Whether each of the newest episodes (of either kind) had a head start, and if so whether
+    /// it lifted.
+    starts: VecDeque<Option<bool>>,
+    /// Every finished episode, of either kind.
     pub total: u64,
 }
 
 /// Means over the window; `None` fields mean "no episode yet".
 #[derive(Debug, Clone, Default)]
 pub struct WindowMeans {
+    /// Episodes from the reset in the window (what the task's means are over).
     pub episodes: usize,
     pub mean_return: f64,
     pub mean_length: f64,
@@ -22,27 +31,47 @@ pub struct WindowMeans {
     pub terms: BTreeMap<String, f64>,
     /// Fraction of the window's episodes that ended by each reason (`time_out`, `arm_contact`, ...).
     pub ends: BTreeMap<&'static str, f64>,
+    /// Share of the newest episodes that had a head start (0 when head starts are off).
+    pub head_start_share: f64,
+    /// Lifted rate of those head-started episodes (NaN when there were none).
+    pub head_start_lifted_rate: f64,
 }
 
 impl EpisodeWindow {
     pub fn new(capacity: usize) -> Self {
-        Self { capacity: capacity.max(1), recent: VecDeque::new(), total: 0 }
+        Self { capacity: capacity.max(1), recent: VecDeque::new(), starts: VecDeque::new(), total: 0 }
     }
 
     pub fn extend(&mut self, episodes: &[EpisodeSummary]) {
         for e in episodes {
+            if self.starts.len() == self.capacity {
+                self.starts.pop_front();
+            }
+            let head_started = e.head_start_steps > 0;
+            self.starts.push_back(head_started.then_some(e.lifted));
+            self.total += 1;
+            if head_started {
+                continue;
+            }
             if self.recent.len() == self.capacity {
                 self.recent.pop_front();
             }
             self.recent.push_back(e.clone());
-            self.total += 1;
         }
     }
 
     pub fn means(&self) -> WindowMeans {
+        let head_started: Vec<bool> = self.starts.iter().filter_map(|s| *s).collect();
+        let head_start_share =
+            if self.starts.is_empty() { 0.0 } else { head_started.len() as f64 / self.starts.len() as f64 };
+        let head_start_lifted_rate = if head_started.is_empty() {
+            f64::NAN
+        } else {
+            head_started.iter().filter(|&&l| l).count() as f64 / head_started.len() as f64
+        };
         let n = self.recent.len();
         if n == 0 {
-            return WindowMeans::default();
+            return WindowMeans { head_start_share, head_start_lifted_rate, ..WindowMeans::default() };
         }
         let mean = |f: &dyn Fn(&EpisodeSummary) -> f64| self.recent.iter().map(f).sum::<f64>() / n as f64;
         let mut terms = BTreeMap::new();
@@ -63,6 +92,8 @@ impl EpisodeWindow {
             lifted_rate: mean(&|e| e.lifted as u8 as f64),
             goal_rate: mean(&|e| e.goal as u8 as f64),
             terms,
+            head_start_share,
+            head_start_lifted_rate,
         }
     }
 }
@@ -91,6 +122,7 @@ mod tests {
             goal: false,
             end_reason: EndReason::TimeOut,
             object: "x".into(),
+            head_start_steps: 0,
         }
     }
 
@@ -105,5 +137,28 @@ mod tests {
         assert_eq!(m.terms["lift"], 4.0);
         assert_eq!(m.ends["time_out"], 1.0);
         assert_eq!(w.total, 3);
+        assert_eq!(m.head_start_share, 0.0);
+        assert!(m.head_start_lifted_rate.is_nan());
+    }
+
+    #[test]
+    fn head_started_episodes_stay_out_of_the_task_rates_and_get_their_own() {
+        let mut w = EpisodeWindow::new(4);
+        let head_started = |lifted| EpisodeSummary { head_start_steps: 12, ..ep(50.0, lifted) };
+        w.extend(&[ep(1.0, false), head_started(true), ep(3.0, false), head_started(false)]);
+        let m = w.means();
+        assert_eq!(m.episodes, 2, "only the episodes from the reset count for the task");
+        assert_eq!(m.lifted_rate, 0.0);
+        assert_eq!(m.mean_return, 2.0);
+        assert_eq!(m.head_start_share, 0.5);
+        assert_eq!(m.head_start_lifted_rate, 0.5);
+        assert_eq!(w.total, 4);
+        // The share follows the newest `capacity` episodes of either kind.
+        w.extend(&[ep(5.0, true), ep(7.0, true), ep(9.0, true)]);
+        let m = w.means();
+        assert_eq!(m.head_start_share, 0.25);
+        assert_eq!(m.head_start_lifted_rate, 0.0);
+        assert_eq!(m.episodes, 4);
+        assert_eq!(m.lifted_rate, 0.75);
     }
 }

@@ -51,7 +51,7 @@ impl LearnerMetrics {
             episode: GaugeVec::new(
                 Opts::new(
                     "promptpick_episode",
-                    "Means over the recent-episode window: return, length, lifted_rate, goal_rate.",
+                    "Means over the recent-episode window: return, length, lifted_rate, goal_rate (episodes from the reset), head_start_lifted_rate, head_start_share.",
                 ),
                 &["stat"],
             )?,
@@ -115,6 +115,8 @@ impl LearnerMetrics {
             ("length", m.mean_length),
             ("lifted_rate", m.lifted_rate),
             ("goal_rate", m.goal_rate),
+            ("head_start_lifted_rate", m.head_start_lifted_rate),
+            ("head_start_share", m.head_start_share),
         ] {
             self.episode.with_label_values(&[k]).set(v);
         }

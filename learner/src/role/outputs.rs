@@ -39,6 +39,8 @@ pub const COLUMNS: &[&str] = &[
     "end_simulation_fault",
     "demo_loss",
     "demo_weight",
+    "head_start_share",
+    "head_start_lifted_rate",
 ];
 
 pub struct RunOutputs {

@@ -242,6 +242,8 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
             end("simulation_fault"),
             stats.demo_loss,
             stats.demo_weight,
+            means.head_start_share,
+            means.head_start_lifted_rate,
         ])?;
         let progress = LearnerProgress {
             run_id: config.run_id.clone(),
