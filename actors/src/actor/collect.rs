@@ -103,6 +103,7 @@ pub fn collect_chunk(
         buf.noise.restart_where(&buf.done);
         // Before the next observation is taken, so the policy's first step sees the hand-over state.
         for f in &buf.out.finished {
+            buf.head_start.episode_ended(f);
             buf.head_start.after_reset(shard, f.env);
         }
         episodes.extend(buf.out.finished.iter().map(episode_to_wire));

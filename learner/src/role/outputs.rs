@@ -98,12 +98,13 @@ impl RunOutputs {
             "env steps",
             &[series("return", "mean_return")],
         )?;
-        write_line_plot(
-            &plots.join("success.png"),
-            "success rates",
-            "env steps",
-            &[series("lifted", "lifted_rate"), series("goal", "goal_rate")],
-        )?;
+        let mut success = vec![series("lifted", "lifted_rate"), series("goal", "goal_rate")];
+        // Runs with scripted head starts also show those episodes' lifted rate (docs/ppo.md).
+        let head_started = series("lifted (head starts)", "head_start_lifted_rate");
+        if head_started.points.iter().any(|(_, y)| y.is_finite()) {
+            success.push(head_started);
+        }
+        write_line_plot(&plots.join("success.png"), "success rates", "env steps", &success)?;
         Ok(())
     }
 }
