@@ -28,7 +28,13 @@ fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f64, tch::TchError> {
     f64::try_from((a - b).abs().max())
 }
 
+/// The two tests draw their fixtures from libtorch's one global generator after `manual_seed`;
+/// run in parallel, their draws would interleave and the fixture change from run to run (once a
+/// ratio landed on the clip boundary and the log-std gradients differed by 1.3e-5).
+static GLOBAL_GENERATOR: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn check_against_pytorch(model: ModelConfig) -> Res {
+    let _serial = GLOBAL_GENERATOR.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     let f = (Kind::Float, Device::Cpu);
     let mut policy = ActorCritic::new(&model, Device::Cpu, 11)?;
     tch::manual_seed(5);

@@ -33,6 +33,11 @@ pub struct ChunkBuffers {
 }
 
 impl ChunkBuffers {
+    /// Running lifted rate per bucket of head-start lengths, when they are adaptive.
+    pub fn head_start_frontier(&self) -> Option<&[f64]> {
+        self.head_start.frontier_rates()
+    }
+
     pub fn new(steps: usize, envs: usize, head_start: HeadStartSampler) -> Self {
         let (d, a) = (TEACHER_OBS_DIM, ACTION_DIM);
         Self {

@@ -61,6 +61,11 @@ impl HeadStartSampler {
         Self { config, rng, frontier, drawn: Vec::new() }
     }
 
+    /// Running lifted rate per bucket of `BUCKET_STEPS` lengths, when lengths are adaptive.
+    pub fn frontier_rates(&self) -> Option<&[f64]> {
+        self.frontier.as_ref().map(Frontier::lifted_rates)
+    }
+
     /// An episode ended: an adaptive sampler learns from the head-started ones.
     pub fn episode_ended(&mut self, episode: &EpisodeSummary) {
         let drawn = self.drawn.get_mut(episode.env).map_or(0, std::mem::take);

@@ -18,6 +18,7 @@ pub struct ActorMetrics {
     pub weights_latency: Histogram,
     pub sync_wait_seconds: prometheus::Counter,
     pub sim_unstable_resets: IntGauge,
+    pub head_start_lifted_rate: prometheus::GaugeVec,
 }
 
 impl ActorMetrics {
@@ -69,6 +70,13 @@ impl ActorMetrics {
                 "promptpick_sim_unstable_resets",
                 "Envs reset by the simulation's NaN / explosion guard since the actor started.",
             )?,
+            head_start_lifted_rate: prometheus::GaugeVec::new(
+                Opts::new(
+                    "promptpick_actor_head_start_lifted_rate",
+                    "Adaptive head starts: running lifted rate of the episodes started after each bucket of scripted steps.",
+                ),
+                &["steps"],
+            )?,
         };
         registry.register(Box::new(m.env_steps.clone()))?;
         registry.register(Box::new(m.episodes.clone()))?;
@@ -82,7 +90,18 @@ impl ActorMetrics {
         registry.register(Box::new(m.weights_latency.clone()))?;
         registry.register(Box::new(m.sync_wait_seconds.clone()))?;
         registry.register(Box::new(m.sim_unstable_resets.clone()))?;
+        registry.register(Box::new(m.head_start_lifted_rate.clone()))?;
         Ok(m)
+    }
+
+    /// The adaptive head starts' running lifted rate per bucket of lengths (`steps` = "1-5", …).
+    pub fn record_head_start_frontier(&self, rates: Option<&[f64]>) {
+        let width = super::head_start_frontier::BUCKET_STEPS;
+        for (b, rate) in rates.unwrap_or_default().iter().enumerate() {
+            let lo = b as u32 * width + 1;
+            let label = format!("{lo}-{}", lo + width - 1);
+            self.head_start_lifted_rate.with_label_values(&[label.as_str()]).set(*rate);
+        }
     }
 
     pub fn record_episodes(&self, episodes: &[EpisodeSummary]) {

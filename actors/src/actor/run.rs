@@ -133,6 +133,7 @@ pub async fn run(config: ActorConfig, mut shutdown: watch::Receiver<bool>) -> an
             policy = policy_back;
             let chunk = chunk?;
             metrics.sim_unstable_resets.set(shard_back.nan_resets() as i64);
+            metrics.record_head_start_frontier(buf_back.head_start_frontier());
             state = Some((shard_back, buf_back));
             let env_steps = (chunk.num_steps * chunk.num_envs) as u64;
             metrics.env_steps.inc_by(env_steps);
