@@ -7,11 +7,11 @@
 //! the normal start did not find (docs/runs/README.md); from a hand already around the target,
 //! closing and raising are a few steps apart. Evaluation never uses head starts.
 
-use super::ACTION_DIM;
 use super::config::SimConfig;
 use super::env::Env;
 use super::privileged;
 use super::scripted::ScriptedGrasp;
+use super::{ACTION_DIM, EpisodeEnd};
 
 /// How a head start ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,10 +30,15 @@ pub fn drive(env: &mut Env, cfg: &SimConfig, max_steps: u32) -> HeadStart {
     let mut steps = 0;
     while steps < max_steps && !script.has_closed() {
         script.act(&privileged::privileged(env), cfg, &mut action);
-        if env.step(cfg, &action).end.is_some() {
-            return HeadStart::Ended;
-        }
+        let end = env.step(cfg, &action).end;
         steps += 1;
+        match end {
+            None => {}
+            // Only the step counter ran out (a head start as long as the episode): the state is
+            // sound, and the policy's episode restarts the counter below.
+            Some(EpisodeEnd::TimeOut) => break,
+            Some(_) => return HeadStart::Ended,
+        }
     }
     env.restart_episode_here(steps);
     HeadStart::HandedOver { steps }

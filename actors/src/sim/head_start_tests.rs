@@ -67,6 +67,19 @@ fn a_short_head_start_stops_where_asked_and_the_episode_runs_on_from_there() {
 }
 
 #[test]
+fn a_head_start_longer_than_the_episode_hands_over_at_the_time_limit() {
+    let cfg = SimConfig { objects_per_env: 1, episode_seconds: 1.0, ..SimConfig::default() };
+    let mut shard = match Shard::new(&cfg, Arc::new(representative()), 1, 5) {
+        Ok(s) => s,
+        Err(e) => panic!("tabletop shard: {e}"),
+    };
+    let steps = shard.head_start(0, 25);
+    assert_eq!(steps, 10, "a 1 s episode at 10 Hz: the head start stops at its 10 steps");
+    assert_eq!(shard.env(0).episode.steps, 0);
+    assert_eq!(shard.env(0).episode.head_start_steps, 10);
+}
+
+#[test]
 fn head_starts_are_reproducible() {
     let run = || {
         let mut shard = tabletop_shard(2, 21);
