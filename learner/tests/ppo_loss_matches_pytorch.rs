@@ -7,7 +7,9 @@ use std::process::Command;
 
 use tch::{Device, Kind, Tensor};
 
-use promptpick_common::models::{ActorCritic, ModelConfig, NetKind, RecurrentState, decode_tensors, encode_tensors};
+use promptpick_common::models::{
+    ActorCritic, ModelConfig, NetKind, RecurrentState, decode_tensors, encode_tensors, seeded,
+};
 use promptpick_learner::algorithms::{Ppo, PpoConfig};
 use promptpick_learner::storage::MiniBatch;
 
@@ -28,61 +30,88 @@ fn max_abs_diff(a: &Tensor, b: &Tensor) -> Result<f64, tch::TchError> {
     f64::try_from((a - b).abs().max())
 }
 
-/// The two tests draw their fixtures from libtorch's one global generator after `manual_seed`;
-/// run in parallel, their draws would interleave and the fixture change from run to run (once a
-/// ratio landed on the clip boundary and the log-std gradients differed by 1.3e-5).
-static GLOBAL_GENERATOR: std::sync::Mutex<()> = std::sync::Mutex::new(());
+/// Every random tensor of one fixture, drawn in one seeded section.
+struct Draws {
+    obs_stats: Tensor,
+    value_stats: Tensor,
+    log_std: Tensor,
+    state: Option<RecurrentState>,
+    obs: Tensor,
+    actions: Tensor,
+    log_prob_offset: Tensor,
+    old_values: Tensor,
+    advantages: Tensor,
+    returns: Tensor,
+    old_mean: Tensor,
+    old_std: Tensor,
+}
+
+/// The fixture's draws under `seeded::with_seed`, which holds the lock on libtorch's one global
+/// generator: drawn unlocked, they interleaved with the other test's network initialisation and the
+/// fixture changed from run to run (once a ratio landed on the clip boundary and the log-std
+/// gradients differed by 1.3e-5).
+fn draw_fixture(model: &ModelConfig, lead: &[i64], recurrent_envs: Option<i64>) -> Draws {
+    let f = (Kind::Float, Device::Cpu);
+    let with = |tail: &[i64]| [lead, tail].concat();
+    seeded::with_seed(5, || Draws {
+        obs_stats: Tensor::randn([64, model.obs_dim], f) * 2.0 + 0.5,
+        value_stats: Tensor::randn([64, 1], f) * 3.0 - 1.0,
+        log_std: Tensor::randn([model.action_dim], f) * 0.3,
+        state: recurrent_envs.map(|k| RecurrentState {
+            h: Tensor::randn([2, k, model.lstm_hidden], f) * 0.5,
+            c: Tensor::randn([2, k, model.lstm_hidden], f) * 0.5,
+        }),
+        obs: Tensor::randn(with(&[model.obs_dim]).as_slice(), f) * 2.0,
+        actions: Tensor::randn(with(&[model.action_dim]).as_slice(), f),
+        log_prob_offset: Tensor::randn(lead, f) * 0.3,
+        old_values: Tensor::randn(lead, f) * 2.0,
+        advantages: Tensor::randn(lead, f) * 1.5 + 0.2,
+        returns: Tensor::randn(lead, f) * 2.0,
+        old_mean: Tensor::randn(with(&[model.action_dim]).as_slice(), f) * 0.2,
+        old_std: Tensor::rand(with(&[model.action_dim]).as_slice(), f) + 0.5,
+    })
+}
 
 fn check_against_pytorch(model: ModelConfig) -> Res {
-    let _serial = GLOBAL_GENERATOR.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-    let f = (Kind::Float, Device::Cpu);
     let mut policy = ActorCritic::new(&model, Device::Cpu, 11)?;
-    tch::manual_seed(5);
+    let (lead, recurrent_envs) = match model.kind {
+        NetKind::Mlp => (vec![48i64], None),
+        NetKind::Lstm => (vec![4i64, 6], Some(6)),
+    };
+    let d = draw_fixture(&model, &lead, recurrent_envs);
     // Non-trivial normaliser statistics, so the normalisations are part of what is compared.
-    policy.obs_norm.update(&(Tensor::randn([64, model.obs_dim], f) * 2.0 + 0.5))?;
-    policy.value_norm.update(&(Tensor::randn([64, 1], f) * 3.0 - 1.0))?;
+    policy.obs_norm.update(&d.obs_stats)?;
+    policy.value_norm.update(&d.value_stats)?;
     tch::no_grad(|| {
         let mut ls = policy.log_std.shallow_clone();
-        ls.copy_(&(Tensor::randn([model.action_dim], f) * 0.3));
+        ls.copy_(&d.log_std);
     });
     let ppo_cfg = PpoConfig { entropy_coef: 0.01, value_loss_coef: 0.7, ..PpoConfig::default() };
     let ppo = Ppo::new(policy, ppo_cfg.clone())?;
 
-    let (lead, seq) = match model.kind {
-        NetKind::Mlp => (vec![48i64], None),
-        NetKind::Lstm => {
-            let k = 6;
-            let state = RecurrentState {
-                h: Tensor::randn([2, k, model.lstm_hidden], f) * 0.5,
-                c: Tensor::randn([2, k, model.lstm_hidden], f) * 0.5,
-            };
-            let starts = Tensor::from_slice(&[
-                0.0f32, 0., 0., 0., 0., 0., 0., 1., 0., 0., 0., 0., 0., 0., 0., 0., 1., 0., 0., 1., 0., 0., 0., 0.,
-            ])
-            .view([4, k]);
-            (vec![4i64, k], Some((state, starts)))
-        }
-    };
-    let with = |tail: &[i64]| [lead.as_slice(), tail].concat();
-    let obs = Tensor::randn(with(&[model.obs_dim]).as_slice(), f) * 2.0;
-    let actions = Tensor::randn(with(&[model.action_dim]).as_slice(), f);
+    let seq = d.state.map(|state| {
+        let starts = Tensor::from_slice(&[
+            0.0f32, 0., 0., 0., 0., 0., 0., 1., 0., 0., 0., 0., 0., 0., 0., 0., 1., 0., 0., 1., 0., 0., 0., 0.,
+        ])
+        .view([4, 6]);
+        (state, starts)
+    });
     // Old log-probs near the current ones, so that some ratios are clipped and some are not.
-    let mut old_log_probs = tch::no_grad(|| {
+    let old_log_probs = tch::no_grad(|| {
         let s = seq
             .as_ref()
             .map(|(start, episode_starts)| promptpick_common::models::SequenceContext { start, episode_starts });
-        ppo.policy.evaluate(&obs, &actions, s).map(|e| e.log_prob)
-    })?;
-    old_log_probs += Tensor::randn(lead.as_slice(), f) * 0.3;
+        ppo.policy.evaluate(&d.obs, &d.actions, s).map(|e| e.log_prob)
+    })? + d.log_prob_offset;
     let mb = MiniBatch {
-        obs,
-        actions,
+        obs: d.obs,
+        actions: d.actions,
         old_log_probs,
-        old_values: Tensor::randn(lead.as_slice(), f) * 2.0,
-        advantages: Tensor::randn(lead.as_slice(), f) * 1.5 + 0.2,
-        returns: Tensor::randn(lead.as_slice(), f) * 2.0,
-        old_mean: Tensor::randn(with(&[model.action_dim]).as_slice(), f) * 0.2,
-        old_std: Tensor::rand(with(&[model.action_dim]).as_slice(), f) + 0.5,
+        old_values: d.old_values,
+        advantages: d.advantages,
+        returns: d.returns,
+        old_mean: d.old_mean,
+        old_std: d.old_std,
         sequence: seq,
     };
 

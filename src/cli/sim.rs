@@ -6,6 +6,7 @@ use std::sync::Arc;
 use clap::{Args, Subcommand, ValueEnum};
 use promptpick::eval::{EvalSpec, LoadedPolicy, TeacherEval, evaluate, load_policy};
 use promptpick::eval_student::{StudentEval, scaled_synthetic, with_loopback_segmenter};
+use promptpick_actors::actor::head_start::MAX_HEAD_START_STEPS;
 use promptpick_actors::camera::{CameraConfig, Renderer};
 use promptpick_actors::geometry::SceneGeometry;
 use promptpick_actors::objects::{self, ObjectSet, Split};
@@ -182,7 +183,7 @@ pub struct EvalCmd {
     /// Diagnostic, not the task's result: begin every episode after this many control steps of
     /// the scripted grasp (stopping once it has closed the hand), as training's `[head_start]`
     /// does for some episodes. 0 (default) starts at the reset.
-    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=200))]
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_HEAD_START_STEPS)))]
     pub head_start_steps: u32,
     #[arg(long)]
     pub json: bool,

@@ -33,11 +33,6 @@ pub struct ChunkBuffers {
 }
 
 impl ChunkBuffers {
-    /// Running lifted rate per bucket of head-start lengths, when they are adaptive.
-    pub fn head_start_frontier(&self) -> Option<&[f64]> {
-        self.head_start.frontier_rates()
-    }
-
     pub fn new(steps: usize, envs: usize, head_start: HeadStartSampler) -> Self {
         let (d, a) = (TEACHER_OBS_DIM, ACTION_DIM);
         Self {
@@ -55,6 +50,11 @@ impl ChunkBuffers {
             noise: ExplorationNoise::new(envs, a),
             head_start,
         }
+    }
+
+    /// The adaptive head starts' frontier, when head-start lengths are adaptive.
+    pub fn head_start_frontier(&self) -> Option<&super::head_start_frontier::Frontier> {
+        self.head_start.frontier()
     }
 }
 

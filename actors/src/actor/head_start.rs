@@ -61,15 +61,16 @@ impl HeadStartSampler {
         Self { config, rng, frontier, drawn: Vec::new() }
     }
 
-    /// Running lifted rate per bucket of `BUCKET_STEPS` lengths, when lengths are adaptive.
-    pub fn frontier_rates(&self) -> Option<&[f64]> {
-        self.frontier.as_ref().map(Frontier::lifted_rates)
+    /// The adaptive lengths' frontier (its running lifted rate per bucket), when lengths are adaptive.
+    pub fn frontier(&self) -> Option<&Frontier> {
+        self.frontier.as_ref()
     }
 
     /// An episode ended: an adaptive sampler learns from the head-started ones.
     pub fn episode_ended(&mut self, episode: &EpisodeSummary) {
+        // Only head-started episodes have a drawn length (`after_reset` keeps it when one ran).
         let drawn = self.drawn.get_mut(episode.env).map_or(0, std::mem::take);
-        if let Some(f) = self.frontier.as_mut().filter(|_| drawn > 0 && episode.head_start_steps > 0) {
+        if let Some(f) = self.frontier.as_mut().filter(|_| drawn > 0) {
             f.record(drawn, episode.lifted);
         }
     }

@@ -39,9 +39,16 @@ impl Frontier {
         self.lifted_rate[b] += RATE_STEP * (target - self.lifted_rate[b]);
     }
 
-    /// Running lifted rate per bucket (bucket b: lengths `b·BUCKET_STEPS + 1 ..= (b+1)·BUCKET_STEPS`).
+    /// Running lifted rate per bucket (bucket b: the lengths of `lengths(b)`).
     pub fn lifted_rates(&self) -> &[f64] {
         &self.lifted_rate
+    }
+
+    /// The lengths of bucket `b`, first and last: `b·BUCKET_STEPS + 1 ..= (b+1)·BUCKET_STEPS`, the
+    /// last bucket cut at `max_steps`.
+    pub fn lengths(&self, b: usize) -> (u32, u32) {
+        let lo = b as u32 * BUCKET_STEPS + 1;
+        (lo, ((b as u32 + 1) * BUCKET_STEPS).min(self.max_steps).max(lo))
     }
 
     /// A head-start length: a bucket by weight p·(1 − p) + floor, then a length inside it.
@@ -56,9 +63,8 @@ impl Frontier {
             }
             pick -= w;
         }
-        let lo = bucket as u32 * BUCKET_STEPS + 1;
-        let hi = ((bucket as u32 + 1) * BUCKET_STEPS).min(self.max_steps);
-        rng.random_range(lo..=hi.max(lo))
+        let (lo, hi) = self.lengths(bucket);
+        rng.random_range(lo..=hi)
     }
 }
 

@@ -95,12 +95,11 @@ impl ActorMetrics {
     }
 
     /// The adaptive head starts' running lifted rate per bucket of lengths (`steps` = "1-5", …).
-    pub fn record_head_start_frontier(&self, rates: Option<&[f64]>) {
-        let width = super::head_start_frontier::BUCKET_STEPS;
-        for (b, rate) in rates.unwrap_or_default().iter().enumerate() {
-            let lo = b as u32 * width + 1;
-            let label = format!("{lo}-{}", lo + width - 1);
-            self.head_start_lifted_rate.with_label_values(&[label.as_str()]).set(*rate);
+    pub fn record_head_start_frontier(&self, frontier: Option<&super::head_start_frontier::Frontier>) {
+        let Some(frontier) = frontier else { return };
+        for (b, rate) in frontier.lifted_rates().iter().enumerate() {
+            let (lo, hi) = frontier.lengths(b);
+            self.head_start_lifted_rate.with_label_values(&[format!("{lo}-{hi}").as_str()]).set(*rate);
         }
     }
 

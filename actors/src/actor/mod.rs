@@ -6,7 +6,7 @@ pub mod distill_collect;
 pub mod distill_run;
 mod exploration_noise;
 pub mod head_start;
-mod head_start_frontier;
+pub mod head_start_frontier;
 mod metrics;
 pub mod policy;
 mod run;
