@@ -15,6 +15,8 @@ use promptpick_common::models::ActorCritic;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
+use crate::eval_trace::EvalTrace;
+
 #[derive(Debug, Clone)]
 pub struct EvalSpec {
     pub sim: SimConfig,
@@ -178,6 +180,15 @@ impl EvalPolicy for TeacherEval<'_> {
 }
 
 pub fn evaluate(policy: &mut dyn EvalPolicy, spec: &EvalSpec) -> anyhow::Result<EvalReport> {
+    evaluate_traced(policy, spec, None)
+}
+
+/// [`evaluate`], writing the first seed's episodes step by step into `trace` when given.
+pub fn evaluate_traced(
+    policy: &mut dyn EvalPolicy,
+    spec: &EvalSpec,
+    mut trace: Option<EvalTrace>,
+) -> anyhow::Result<EvalReport> {
     anyhow::ensure!(!spec.seeds.is_empty(), "at least one seed");
     anyhow::ensure!(spec.num_envs > 0 && spec.episodes > 0, "episodes and envs must be positive");
     let _no_grad = tch::no_grad_guard();
@@ -200,7 +211,14 @@ pub fn evaluate(policy: &mut dyn EvalPolicy, spec: &EvalSpec) -> anyhow::Result<
         let (mut lifted, mut goal, mut count) = (0usize, 0usize, 0usize);
         while done_per_env.iter().any(|&d| d < per_env) {
             policy.act(&shard, &mut actions)?;
+            let counting: Vec<bool> = done_per_env.iter().map(|&d| d < per_env).collect();
+            if let Some(t) = trace.as_mut() {
+                t.before_step(seed, &shard, &actions, &counting);
+            }
             shard.step(&actions, &mut out);
+            if let Some(t) = trace.as_mut() {
+                t.after_step(&out.finished)?;
+            }
             let mut done = vec![0u8; m];
             for e in &out.finished {
                 done[e.env] = 1;
@@ -223,6 +241,9 @@ pub fn evaluate(policy: &mut dyn EvalPolicy, spec: &EvalSpec) -> anyhow::Result<
             policy.episodes_ended(&done)?;
         }
         per_seed.push((seed, lifted as f64 / count as f64, goal as f64 / count as f64));
+        if let Some(t) = trace.take() {
+            t.finish()?;
+        }
     }
     let stats = |f: &dyn Fn(&(u64, f64, f64)) -> f64| {
         let v: Vec<f64> = per_seed.iter().map(f).collect();

@@ -5,6 +5,7 @@ pub mod cluster;
 pub mod context_study;
 pub mod eval;
 pub mod eval_student;
+pub mod eval_trace;
 pub mod overrides;
 pub mod policy_serve;
 pub mod report;

@@ -190,6 +190,35 @@ impl Default for RunConfig {
     }
 }
 
+/// The reward fields a resolved config carried before `sim.rewards.goal_after_lift` existed.
+const REWARD_FIELDS_BEFORE_GOAL_GATE: [&str; 10] = [
+    "alive",
+    "grab",
+    "lift",
+    "reach_goal",
+    "goal_bonus",
+    "lift_height",
+    "goal_radius",
+    "grab_reached",
+    "arm_force_limit",
+    "table_force_limit",
+];
+
+/// A run's resolved config from before the goal gate (a full `[sim.rewards]` table without
+/// `goal_after_lift`) was trained with the goal terms paid from the first step: resuming or
+/// evaluating it keeps that reward instead of switching to the newer default.
+fn keep_rewards_of_older_runs(doc: &mut toml::Table, path: &Path) {
+    let Some(rewards) = doc.get_mut("sim").and_then(|s| s.get_mut("rewards")).and_then(|r| r.as_table_mut()) else {
+        return;
+    };
+    if !rewards.contains_key("goal_after_lift")
+        && REWARD_FIELDS_BEFORE_GOAL_GATE.iter().all(|k| rewards.contains_key(*k))
+    {
+        rewards.insert("goal_after_lift".into(), toml::Value::Boolean(false));
+        tracing::info!(config = %path.display(), "a run from before sim.rewards.goal_after_lift: goal terms paid from the first step, as it was trained");
+    }
+}
+
 impl RunConfig {
     /// A preset by built-in name or by path to a TOML file, with `--set` overrides applied.
     pub fn resolve(preset: &str, overrides: &[String]) -> anyhow::Result<Self> {
@@ -226,7 +255,9 @@ impl RunConfig {
     /// Reads a resolved config written by `promptpick train` (or by hand, for multi-node runs).
     pub fn load(path: &Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let config: RunConfig = toml::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        let mut doc: toml::Table = text.parse().with_context(|| format!("{}: not valid TOML", path.display()))?;
+        keep_rewards_of_older_runs(&mut doc, path);
+        let config: RunConfig = toml::Value::Table(doc).try_into().with_context(|| format!("{}", path.display()))?;
         config.validate()?;
         Ok(config)
     }
@@ -235,6 +266,9 @@ impl RunConfig {
     /// editing its `config.toml` by hand (the learner logs what differs from the checkpoint).
     pub fn load_for_resume(path: &Path, overrides: &[String]) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut doc: toml::Table = text.parse().with_context(|| format!("{}: not valid TOML", path.display()))?;
+        keep_rewards_of_older_runs(&mut doc, path);
+        let text = toml::to_string(&doc)?;
         Self::parse_with_overrides(&text, &path.display().to_string(), overrides)
     }
 
@@ -367,6 +401,32 @@ mod tests {
         assert_eq!(longer.ppo.learning_rate, 1e-4, "what the run started with stays");
         let typo = RunConfig::load_for_resume(&path, &["budget.max_wall_secs=5".into()]).unwrap_err();
         assert!(format!("{typo:#}").contains("max_wall_secs"), "{typo:#}");
+    }
+
+    #[test]
+    fn a_run_from_before_the_goal_gate_keeps_its_reward_and_new_runs_get_the_gate() {
+        let fresh = RunConfig::resolve("tabletop-1", &[]).unwrap();
+        assert!(fresh.sim.rewards.goal_after_lift, "presets get the gate");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        let older = fresh
+            .to_toml()
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with("goal_after_lift"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert!(!older.contains("goal_after_lift"));
+        std::fs::write(&path, &older).unwrap();
+        assert!(!RunConfig::load(&path).unwrap().sim.rewards.goal_after_lift, "eval of an older run");
+        assert!(!RunConfig::load_for_resume(&path, &[]).unwrap().sim.rewards.goal_after_lift, "resume of an older run");
+        let changed = RunConfig::load_for_resume(&path, &["sim.rewards.goal_after_lift=true".into()]).unwrap();
+        assert!(changed.sim.rewards.goal_after_lift, "an explicit override still wins");
+        std::fs::write(&path, fresh.to_toml().unwrap()).unwrap();
+        assert!(
+            RunConfig::load_for_resume(&path, &[]).unwrap().sim.rewards.goal_after_lift,
+            "a newer run keeps the gate"
+        );
     }
 
     /// docs/config.md must name every key a run config has (dotted path in backticks).

@@ -4,8 +4,9 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use clap::{Args, Subcommand, ValueEnum};
-use promptpick::eval::{EvalSpec, LoadedPolicy, TeacherEval, evaluate, load_policy};
+use promptpick::eval::{EvalSpec, LoadedPolicy, TeacherEval, evaluate_traced, load_policy};
 use promptpick::eval_student::{StudentEval, scaled_synthetic, with_loopback_segmenter};
+use promptpick::eval_trace::EvalTrace;
 use promptpick_actors::actor::head_start::MAX_HEAD_START_STEPS;
 use promptpick_actors::camera::{CameraConfig, Renderer};
 use promptpick_actors::geometry::SceneGeometry;
@@ -185,6 +186,10 @@ pub struct EvalCmd {
     /// does for some episodes. 0 (default) starts at the reset.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_HEAD_START_STEPS)))]
     pub head_start_steps: u32,
+    /// Writes every policy step of the first seed's episodes to this CSV: grasp point against
+    /// the target, fingertip distance, lift, servo targets, action, end reason (docs/eval.md).
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
     #[arg(long)]
     pub json: bool,
 }
@@ -290,8 +295,9 @@ pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
         num_envs: cmd.budget.envs,
         head_start_steps: cmd.head_start_steps,
     };
+    let trace = cmd.trace.as_deref().map(EvalTrace::create).transpose()?;
     let report = match &policy {
-        LoadedPolicy::Teacher(net) => evaluate(&mut TeacherEval::new(net), &spec)?,
+        LoadedPolicy::Teacher(net) => evaluate_traced(&mut TeacherEval::new(net), &spec, trace)?,
         LoadedPolicy::Student(net) => {
             anyhow::ensure!(
                 [cmd.miss_scale, cmd.switch_scale].iter().all(|x| x.is_finite() && *x >= 0.0),
@@ -300,7 +306,9 @@ pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
             // The run's camera (resolution, pose) and segmenter settings, as the student was trained.
             let run_service = ServiceConfig { run: "eval-student".into(), metrics_addr: None, ..segmenter };
             let service = scaled_synthetic(&run_service, cmd.miss_scale, cmd.switch_scale);
-            with_loopback_segmenter(service, |segment| evaluate(&mut StudentEval::new(net, &camera, segment), &spec))?
+            with_loopback_segmenter(service, |segment| {
+                evaluate_traced(&mut StudentEval::new(net, &camera, segment), &spec, trace)
+            })?
         }
     };
     if !cmd.json {

@@ -36,6 +36,13 @@ pub struct RewardWeights {
     pub arm_force_limit: f32,
     /// Table / bin contact force that ends the episode, newtons.
     pub table_force_limit: f32,
+    /// Reach goal and goal bonus pay only from the step the target is first lifted on (the
+    /// `lifted` latch). Before that the target rests on its support: pushing it across the table
+    /// is not retrieving it, nudging it away from the goal would cost up to `reach_goal` × the
+    /// push (a reason to keep the hand away from the target), and a tall object whose centre
+    /// happens to lie within `goal_radius` of the goal would collect the bonus every step
+    /// untouched. `false` pays both terms from the first step.
+    pub goal_after_lift: bool,
 }
 
 impl Default for RewardWeights {
@@ -51,6 +58,7 @@ impl Default for RewardWeights {
             grab_reached: 0.06,
             arm_force_limit: 5.0,
             table_force_limit: 25.0,
+            goal_after_lift: true,
         }
     }
 }

@@ -338,12 +338,12 @@ impl Env {
         }
         let now = self.reward_inputs();
         let prev = self.episode.prev.unwrap_or(now);
-        let terms = rewards::step_terms(&cfg.rewards, &prev, &now);
-        self.episode.prev = Some(now);
-        self.episode.terms.add(&terms);
         if now.lift_height >= cfg.rewards.lift_height {
             self.episode.lifted = true;
         }
+        let terms = rewards::step_terms(&cfg.rewards, &prev, &now, self.episode.lifted);
+        self.episode.prev = Some(now);
+        self.episode.terms.add(&terms);
         if now.goal_distance < cfg.rewards.goal_radius {
             self.episode.goal_reached = true;
         }
