@@ -109,3 +109,75 @@ impl EvalTrace {
         self.out.flush().context("flushing the trace")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use promptpick_actors::sim::SimConfig;
+
+    use super::*;
+    use crate::eval::{EvalPolicy, EvalSpec, evaluate_traced};
+
+    /// Lowers the hand straight down (shoulder-lift joint) with the fingers closing, so that
+    /// some episodes end by contact and others by time-out.
+    struct Lower;
+
+    impl EvalPolicy for Lower {
+        fn begin(&mut self, _: &Shard) -> anyhow::Result<()> {
+            Ok(())
+        }
+        fn act(&mut self, shard: &Shard, actions: &mut [f32]) -> anyhow::Result<()> {
+            for e in 0..shard.num_envs() {
+                let a = &mut actions[e * 11..(e + 1) * 11];
+                a.fill(0.0);
+                a[1] = if e % 2 == 0 { 0.6 } else { 0.0 };
+                a[6..].fill(1.0);
+            }
+            Ok(())
+        }
+        fn episodes_ended(&mut self, _: &[u8]) -> anyhow::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_trace_has_a_row_per_step_of_every_counted_episode_and_ends_each_with_its_reason() -> anyhow::Result<()> {
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("trace.csv");
+        let spec = EvalSpec {
+            sim: SimConfig { episode_seconds: 2.0, ..SimConfig::default() },
+            objects: Arc::new(promptpick_actors::objects::load_builtin()),
+            episodes: 4,
+            seeds: vec![5, 6],
+            num_envs: 2,
+            head_start_steps: 0,
+        };
+        let report = evaluate_traced(&mut Lower, &spec, Some(EvalTrace::create(&path)?))?;
+        let text = std::fs::read_to_string(&path)?;
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some(TRACE_COLUMNS));
+        let width = TRACE_COLUMNS.split(',').count();
+        let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        assert!(rows.iter().all(|r| r.len() == width), "every row has every column");
+        assert!(rows.iter().all(|r| r[0] == "5"), "the first seed only");
+        let ends: Vec<&Vec<&str>> = rows.iter().filter(|r| !r[width - 1].is_empty()).collect();
+        assert_eq!(ends.len(), 4, "two counted episodes per env, each closed by its end reason");
+        for env in ["0", "1"] {
+            let steps: Vec<u32> =
+                rows.iter().filter(|r| r[1] == env).map(|r| r[3].parse().unwrap_or(u32::MAX)).collect();
+            assert_eq!(steps.first(), Some(&0), "env {env} starts at step 0");
+            let restarts = steps.windows(2).filter(|w| w[1] != w[0] + 1).count();
+            assert!(
+                steps.windows(2).all(|w| w[1] == w[0] + 1 || w[1] == 0),
+                "env {env}: steps count up within an episode"
+            );
+            assert_eq!(restarts, 1, "env {env}: two episodes");
+        }
+        let reasons: std::collections::BTreeSet<&str> = ends.iter().map(|r| r[width - 1]).collect();
+        assert!(reasons.contains("time_out"), "the env that keeps still times out: {reasons:?}");
+        assert!(reasons.len() >= 2, "the lowered hand ends otherwise: {reasons:?}");
+        assert_eq!(report.episodes, 8);
+        Ok(())
+    }
+}
