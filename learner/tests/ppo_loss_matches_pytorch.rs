@@ -86,8 +86,8 @@ fn check_against_pytorch(model: ModelConfig) -> Res {
         let mut ls = policy.log_std.shallow_clone();
         ls.copy_(&d.log_std);
     });
-    let ppo_cfg = PpoConfig { entropy_coef: 0.01, value_loss_coef: 0.7, ..PpoConfig::default() };
-    let ppo = Ppo::new(policy, ppo_cfg.clone())?;
+    let ppo_cfg = PpoConfig { entropy_coef: 0.01, value_loss_coef: 0.7, bounds_loss_coef: 0.5, ..PpoConfig::default() };
+    let mut ppo = Ppo::new(policy, ppo_cfg)?;
 
     let seq = d.state.map(|state| {
         let starts = Tensor::from_slice(&[
@@ -101,8 +101,15 @@ fn check_against_pytorch(model: ModelConfig) -> Res {
         let s = seq
             .as_ref()
             .map(|(start, episode_starts)| promptpick_common::models::SequenceContext { start, episode_starts });
-        ppo.policy.evaluate(&d.obs, &d.actions, s).map(|e| e.log_prob)
-    })? + d.log_prob_offset;
+        ppo.policy.evaluate(&d.obs, &d.actions, s).map(|e| (e.log_prob, e.mean))
+    })?;
+    // The bounds limit at the median |action mean|, so that half of the means lie beyond it and
+    // the bounds loss and its gradient are part of what is compared.
+    let mut magnitudes: Vec<f32> = Vec::<f32>::try_from(old_log_probs.1.abs().flatten(0, -1))?;
+    magnitudes.sort_by(f32::total_cmp);
+    ppo.config.bounds_limit = f64::from(magnitudes[magnitudes.len() / 2]);
+    assert!(ppo.config.bounds_limit > 0.0, "a fixture with nonzero action means");
+    let old_log_probs = old_log_probs.0 + d.log_prob_offset;
     let mb = MiniBatch {
         obs: d.obs,
         actions: d.actions,
@@ -131,7 +138,7 @@ fn check_against_pytorch(model: ModelConfig) -> Res {
         batch.extend([("h0", &state.h), ("c0", &state.c), ("episode_starts", starts)]);
     }
     std::fs::write(dir.path().join("batch.safetensors"), encode_tensors(batch, HashMap::new())?)?;
-    let config = serde_json::json!({ "model": model, "ppo": ppo_cfg });
+    let config = serde_json::json!({ "model": model, "ppo": ppo.config });
     std::fs::write(dir.path().join("config.json"), config.to_string())?;
 
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/py/ppo_loss_reference.py");

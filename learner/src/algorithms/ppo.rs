@@ -13,7 +13,7 @@ use super::adam::{Adam, clip_grad_norm, zero_grad};
 use super::demo_term::DemoTerm;
 use super::lr_schedule::adapt_learning_rate;
 use super::ppo_config::{LrSchedule, PpoConfig};
-use super::ppo_loss::{LossInputs, LossTerms, ppo_loss};
+use super::ppo_loss::{LossInputs, LossTerms, action_bounds_loss, ppo_loss};
 use super::{Algorithm, AlgorithmError, UpdateStats};
 use crate::storage::{MiniBatch, RolloutStorage, Shuffler};
 
@@ -87,7 +87,12 @@ impl Ppo {
             returns: &returns,
             entropy: &eval.entropy,
         };
-        let terms = ppo_loss(&inputs, cfg.clip_param, cfg.clipped_value_loss, cfg.value_loss_coef, cfg.entropy_coef)?;
+        let mut terms =
+            ppo_loss(&inputs, cfg.clip_param, cfg.clipped_value_loss, cfg.value_loss_coef, cfg.entropy_coef)?;
+        if cfg.bounds_loss_coef > 0.0 {
+            let bounds = action_bounds_loss(&eval.mean, cfg.bounds_limit)?;
+            terms.total = terms.total.f_add(&bounds.f_mul_scalar(cfg.bounds_loss_coef)?)?;
+        }
         Ok(MiniBatchLoss { terms, kl })
     }
 

@@ -58,6 +58,14 @@ pub struct PpoConfig {
     pub value_loss_coef: f64,
     /// Weight of the entropy bonus (subtracted from the loss).
     pub entropy_coef: f64,
+    /// Weight of the action-bounds loss: Σ over action dims of the squared excess of the
+    /// Gaussian's mean beyond ±`bounds_limit`, averaged over samples (0: off). The env clips
+    /// actions to [−1, 1], so a mean beyond that acts the same as ±1: the surrogate's gradient
+    /// on it is noise and it random-walks outwards, where exploration noise no longer changes
+    /// the executed action (the policy turns bang-bang). rl_games' `bounds_loss_coef`.
+    pub bounds_loss_coef: f64,
+    /// Where the bounds loss begins, in action units (just outside the executed range).
+    pub bounds_limit: f64,
     /// Passes over the rollout per update.
     pub num_epochs: u32,
     /// Minibatches per epoch (flat samples for the MLP, env sequences for the LSTM).
@@ -101,6 +109,8 @@ impl Default for PpoConfig {
             clipped_value_loss: true,
             value_loss_coef: 1.0,
             entropy_coef: 0.005,
+            bounds_loss_coef: 0.0,
+            bounds_limit: 1.1,
             num_epochs: 5,
             num_minibatches: 4,
             seq_len: 32,
@@ -134,6 +144,12 @@ impl PpoConfig {
         }
         if self.num_epochs == 0 || self.num_minibatches == 0 || self.seq_len == 0 {
             return Err("ppo: num_epochs, num_minibatches and seq_len must be at least 1".into());
+        }
+        if !(self.bounds_loss_coef >= 0.0 && self.bounds_loss_coef.is_finite()) || !positive(self.bounds_limit) {
+            return Err(format!(
+                "ppo: bounds_loss_coef ({}) must be finite and ≥ 0 and bounds_limit ({}) positive",
+                self.bounds_loss_coef, self.bounds_limit
+            ));
         }
         if !positive(self.lr_min) || self.lr_min > self.lr_max {
             return Err(format!("ppo: need 0 < lr_min ({}) <= lr_max ({})", self.lr_min, self.lr_max));

@@ -53,6 +53,14 @@ pub fn ppo_loss(
     Ok(LossTerms { total, policy, value, entropy, clip_fraction })
 }
 
+/// `Σ_dims (max(μ − b, 0)² + max(−μ − b, 0)²)`, averaged over the leading (batch) dims: zero
+/// while every action mean lies within ±`limit`.
+pub fn action_bounds_loss(mean: &Tensor, limit: f64) -> Result<Tensor, tch::TchError> {
+    let high = mean.f_sub_scalar(limit)?.f_clamp_min(0.0)?.f_square()?;
+    let low = mean.f_neg()?.f_sub_scalar(limit)?.f_clamp_min(0.0)?.f_square()?;
+    high.f_add(&low)?.f_sum_dim_intlist(-1, false, Kind::Float)?.f_mean(Kind::Float)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -97,6 +105,17 @@ mod tests {
         };
         assert!((f64::try_from(&ppo_loss(&x, 0.2, true, 1.0, 0.0)?.value)? - 0.64).abs() < 1e-6);
         assert!(f64::try_from(&ppo_loss(&x, 0.2, false, 1.0, 0.0)?.value)?.abs() < 1e-9);
+        Ok(())
+    }
+
+    #[test]
+    fn the_bounds_loss_is_zero_inside_the_limit_and_quadratic_beyond() -> Result<(), tch::TchError> {
+        let mean = Tensor::from_slice(&[0.5f32, -1.0, 1.3, -1.6]).view([2, 2]);
+        // Row 0: both inside ±1.1 → 0. Row 1: 1.3 → 0.2², −1.6 → 0.5²; mean over rows.
+        let got = f64::try_from(&action_bounds_loss(&mean, 1.1)?)?;
+        assert!((got - (0.04 + 0.25) / 2.0).abs() < 1e-6, "{got}");
+        let inside = Tensor::from_slice(&[0.9f32, -1.05]).view([1, 2]);
+        assert_eq!(f64::try_from(&action_bounds_loss(&inside, 1.1)?)?, 0.0);
         Ok(())
     }
 }

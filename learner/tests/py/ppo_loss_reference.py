@@ -93,6 +93,10 @@ def main(d):
         value_loss = ((value - returns) ** 2).mean()
     ent = entropy.mean()
     total = policy_loss + ppo["value_loss_coef"] * value_loss - ppo["entropy_coef"] * ent
+    # Action-bounds loss on the Gaussian's mean beyond +-bounds_limit (rl_games' bound loss).
+    lim = ppo["bounds_limit"]
+    bounds = (torch.relu(mean - lim) ** 2 + torch.relu(-mean - lim) ** 2).sum(-1).mean()
+    total = total + ppo["bounds_loss_coef"] * bounds
     total.backward()
 
     out = {
