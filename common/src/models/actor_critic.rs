@@ -113,8 +113,17 @@ impl ActorCritic {
             .map(|i| config.init_log_std_per_dim.get(i).copied().unwrap_or(config.init_log_std) as f32)
             .collect();
         let log_std = Tensor::from_slice(&init).f_to_device(device)?.set_requires_grad(true);
+        let actor = Mlp::new(head_in, &config.hidden, config.action_dim, device)?;
+        if let Some(last) = actor.layers.last().filter(|_| !config.init_action_mean_per_dim.is_empty()) {
+            let offset: Vec<f32> = config.init_action_mean_per_dim.iter().map(|&v| v as f32).collect();
+            tch::no_grad(|| -> Result<(), ModelError> {
+                let mut bias = last.bias.shallow_clone();
+                let _ = bias.f_add_(&Tensor::from_slice(&offset).f_to_device(device)?)?;
+                Ok(())
+            })?;
+        }
         Ok(Self {
-            actor: Mlp::new(head_in, &config.hidden, config.action_dim, device)?,
+            actor,
             critic: Mlp::new(head_in, &config.hidden, 1, device)?,
             log_std,
             memory_a,

@@ -34,6 +34,11 @@ pub struct ModelConfig {
     /// Per action dimension initial log standard deviations (arm joints, then hand servos),
     /// overriding `init_log_std` when given; empty (the default) means `init_log_std` everywhere.
     pub init_log_std_per_dim: Vec<f64>,
+    /// Per action dimension offset added to the actor's output bias at initialisation, so the
+    /// untrained policy's mean action starts there instead of near 0 (e.g. −0.6 on the five hand
+    /// servos: a servo target of 0.2, the hand nearly open, where 0 means half closed). Empty (the
+    /// default): no offset. Only the initial weights change; training moves the bias freely.
+    pub init_action_mean_per_dim: Vec<f64>,
     /// Step-to-step correlation ρ of the exploration noise while collecting rollouts: each env's
     /// noise follows ε_t = ρ ε_{t−1} + √(1−ρ²) ξ_t (unit variance at every step, restarted with
     /// each episode), so a sustained push — fingers kept closing, the arm kept rising — is drawn
@@ -58,6 +63,7 @@ impl Default for ModelConfig {
             lstm_hidden: 768,
             init_log_std: 0.0,
             init_log_std_per_dim: Vec::new(),
+            init_action_mean_per_dim: Vec::new(),
             action_noise_correlation: 0.0,
             obs_clip: 5.0,
             normalize_obs: true,
@@ -126,6 +132,19 @@ impl ModelConfig {
                 "model: init_log_std_per_dim has {} values, expected none or action_dim = {}",
                 self.init_log_std_per_dim.len(),
                 self.action_dim
+            ));
+        }
+        if !self.init_action_mean_per_dim.is_empty() && self.init_action_mean_per_dim.len() as i64 != self.action_dim {
+            return Err(format!(
+                "model: init_action_mean_per_dim has {} values, expected none or action_dim = {}",
+                self.init_action_mean_per_dim.len(),
+                self.action_dim
+            ));
+        }
+        if self.init_action_mean_per_dim.iter().any(|v| !(v.is_finite() && v.abs() <= 1.0)) {
+            return Err(format!(
+                "model: init_action_mean_per_dim must lie in [−1, 1] (the executed action range), got {:?}",
+                self.init_action_mean_per_dim
             ));
         }
         if self.init_log_std_per_dim.iter().any(|v| !v.is_finite()) {

@@ -130,3 +130,23 @@ fn per_dimension_initial_log_std_overrides_the_scalar_and_needs_one_value_per_ac
     assert!(err.contains("init_log_std_per_dim") && err.contains('3'), "{err}");
     Ok(())
 }
+
+#[test]
+fn an_initial_action_mean_offsets_the_untrained_means_and_is_validated() -> Result<(), ModelError> {
+    let plain = ActorCritic::new(&tiny(NetKind::Mlp), Device::Cpu, 3)?;
+    let config = ModelConfig { init_action_mean_per_dim: vec![0.0, -0.6, 0.5], ..tiny(NetKind::Mlp) };
+    let shifted = ActorCritic::new(&config, Device::Cpu, 3)?;
+    let obs = Tensor::ones([2, config.obs_dim], (tch::Kind::Float, Device::Cpu));
+    let (a, _) = plain.act_deterministic(&obs, None)?;
+    let (b, _) = shifted.act_deterministic(&obs, None)?;
+    let diff = Vec::<f32>::try_from(b.f_sub(&a)?.f_mean_dim(0, false, tch::Kind::Float)?)?;
+    for (d, want) in diff.iter().zip([0.0f32, -0.6, 0.5]) {
+        assert!((d - want).abs() < 1e-5, "offset {d} instead of {want}");
+    }
+    let outside = ModelConfig { init_action_mean_per_dim: vec![0.0, -1.5, 0.0], ..tiny(NetKind::Mlp) };
+    let err = outside.validate().expect_err("beyond the action range");
+    assert!(err.contains("init_action_mean_per_dim"), "{err}");
+    let short = ModelConfig { init_action_mean_per_dim: vec![0.0; 2], ..tiny(NetKind::Mlp) };
+    assert!(short.validate().expect_err("two values for three").contains('3'));
+    Ok(())
+}
