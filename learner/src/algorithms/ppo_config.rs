@@ -145,7 +145,8 @@ impl PpoConfig {
         if self.num_epochs == 0 || self.num_minibatches == 0 || self.seq_len == 0 {
             return Err("ppo: num_epochs, num_minibatches and seq_len must be at least 1".into());
         }
-        if !(self.bounds_loss_coef >= 0.0 && self.bounds_loss_coef.is_finite()) || !positive(self.bounds_limit) {
+        let coef_ok = self.bounds_loss_coef.is_finite() && self.bounds_loss_coef >= 0.0;
+        if !(coef_ok && positive(self.bounds_limit)) {
             return Err(format!(
                 "ppo: bounds_loss_coef ({}) must be finite and ≥ 0 and bounds_limit ({}) positive",
                 self.bounds_loss_coef, self.bounds_limit
@@ -155,5 +156,22 @@ impl PpoConfig {
             return Err(format!("ppo: need 0 < lr_min ({}) <= lr_max ({})", self.lr_min, self.lr_max));
         }
         self.demos.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounds_settings_out_of_range_are_refused_with_their_values() {
+        assert!(PpoConfig::default().validate().is_ok());
+        assert!(PpoConfig { bounds_loss_coef: 0.1, ..PpoConfig::default() }.validate().is_ok());
+        for (coef, limit) in [(-0.1, 1.1), (f64::NAN, 1.1), (f64::INFINITY, 1.1), (0.1, 0.0), (0.1, -1.0)] {
+            let err = PpoConfig { bounds_loss_coef: coef, bounds_limit: limit, ..PpoConfig::default() }
+                .validate()
+                .expect_err("out of range");
+            assert!(err.contains("bounds_loss_coef") && err.contains(&format!("{limit}")), "{err}");
+        }
     }
 }
