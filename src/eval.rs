@@ -211,8 +211,8 @@ pub fn evaluate_traced(
         let (mut lifted, mut goal, mut count) = (0usize, 0usize, 0usize);
         while done_per_env.iter().any(|&d| d < per_env) {
             policy.act(&shard, &mut actions)?;
-            let counting: Vec<bool> = done_per_env.iter().map(|&d| d < per_env).collect();
             if let Some(t) = trace.as_mut() {
+                let counting: Vec<bool> = done_per_env.iter().map(|&d| d < per_env).collect();
                 t.before_step(seed, &shard, &actions, &counting);
             }
             shard.step(&actions, &mut out);

@@ -12,7 +12,7 @@ use std::path::Path;
 use anyhow::Context;
 use promptpick_actors::sim::{EpisodeEnd, EpisodeSummary, Shard};
 
-/// Column names, in order (documented in docs/eval.md).
+/// Column names, in order (documented in docs/metrics.md).
 pub const TRACE_COLUMNS: &str = "seed,env,episode,step,object,grasp_x,grasp_y,grasp_h,target_x,target_y,target_h,\
 grasp_target_xy,grasp_above_target,tip_distance,lift_height,lifted,\
 servo_thumb_opp,servo_thumb_flex,servo_index,servo_middle,servo_ring,\

@@ -187,7 +187,7 @@ pub struct EvalCmd {
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_HEAD_START_STEPS)))]
     pub head_start_steps: u32,
     /// Writes every policy step of the first seed's episodes to this CSV: grasp point against
-    /// the target, fingertip distance, lift, servo targets, action, end reason (docs/eval.md).
+    /// the target, fingertip distance, lift, servo targets, action, end reason (docs/metrics.md).
     #[arg(long)]
     pub trace: Option<PathBuf>,
     #[arg(long)]

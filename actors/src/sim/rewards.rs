@@ -51,7 +51,7 @@ pub fn grab_potential(w: &RewardWeights, d: f32) -> f32 {
 pub fn step_terms(w: &RewardWeights, prev: &RewardInputs, now: &RewardInputs, lifted: bool) -> RewardTerms {
     let grab_delta = grab_potential(w, prev.grab_distance) - grab_potential(w, now.grab_distance);
     let goal_paid = lifted || !w.goal_after_lift;
-    let goal_terms = RewardTerms {
+    let terms = RewardTerms {
         alive: w.alive,
         grab: w.grab * grab_delta,
         // SPEC §5 pays the height above the support, never below zero: an object pushed into the
@@ -61,7 +61,7 @@ pub fn step_terms(w: &RewardWeights, prev: &RewardInputs, now: &RewardInputs, li
         reach_goal: w.reach_goal * (prev.goal_distance - now.goal_distance),
         goal_bonus: if now.goal_distance < w.goal_radius { w.goal_bonus } else { 0.0 },
     };
-    if goal_paid { goal_terms } else { RewardTerms { reach_goal: 0.0, goal_bonus: 0.0, ..goal_terms } }
+    if goal_paid { terms } else { RewardTerms { reach_goal: 0.0, goal_bonus: 0.0, ..terms } }
 }
 
 #[cfg(test)]

@@ -114,13 +114,11 @@ impl ActorCritic {
             .collect();
         let log_std = Tensor::from_slice(&init).f_to_device(device)?.set_requires_grad(true);
         let actor = Mlp::new(head_in, &config.hidden, config.action_dim, device)?;
-        if let Some(last) = actor.layers.last().filter(|_| !config.init_action_mean_per_dim.is_empty()) {
+        if let (Some(last), false) = (actor.layers.last(), config.init_action_mean_per_dim.is_empty()) {
             let offset: Vec<f32> = config.init_action_mean_per_dim.iter().map(|&v| v as f32).collect();
-            tch::no_grad(|| -> Result<(), ModelError> {
-                let mut bias = last.bias.shallow_clone();
-                let _ = bias.f_add_(&Tensor::from_slice(&offset).f_to_device(device)?)?;
-                Ok(())
-            })?;
+            let offset = Tensor::from_slice(&offset).f_to_device(device)?;
+            // In place on the parameter itself (a shallow clone shares its storage).
+            let _shifted = tch::no_grad(|| last.bias.shallow_clone().f_add_(&offset))?;
         }
         Ok(Self {
             actor,
