@@ -30,6 +30,8 @@ mod head_start_tests;
 #[cfg(test)]
 mod kinematic_hand_tests;
 #[cfg(test)]
+mod table_press_tests;
+#[cfg(test)]
 mod test_objects;
 #[cfg(test)]
 mod tests;
