@@ -282,6 +282,7 @@ impl RunConfig {
         anyhow::ensure!(c.rollout_steps > 0, "cluster.rollout_steps must be at least 1");
         anyhow::ensure!(c.actor_timeout_seconds > 0.0, "cluster.actor_timeout_seconds must be positive");
         anyhow::ensure!(self.checkpoint.keep >= 2, "checkpoint.keep must be at least 2");
+        self.sim.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.ppo.validate().map_err(|e| anyhow::anyhow!("ppo: {e}"))?;
         self.model.validate().map_err(|e| anyhow::anyhow!("model: {e}"))?;
         self.camera.validate().map_err(|e| anyhow::anyhow!("camera: {e}"))?;
@@ -352,6 +353,20 @@ mod tests {
         }
         let without = RunConfig::resolve("smoke-student", &[]).unwrap_err();
         assert!(format!("{without:#}").contains("student.teacher"), "{without:#}");
+    }
+
+    #[test]
+    fn simulation_settings_out_of_range_are_refused_naming_the_key() {
+        for (set, names) in [
+            ("sim.physics_hz=0", "sim.physics_hz"),
+            ("sim.rewards.table_force_limit=-5", "sim.rewards.table_force_limit"),
+            ("sim.ema_alpha=1.5", "sim.ema_alpha"),
+            ("sim.hand.max_torque=-1", "sim.hand.max_torque"),
+            ("sim.arm_speed=nan", "sim.arm_speed"),
+        ] {
+            let err = RunConfig::resolve("tabletop-1", &[set.to_string()]).unwrap_err();
+            assert!(format!("{err:#}").contains(names), "{set}: {err:#}");
+        }
     }
 
     #[test]

@@ -8,6 +8,7 @@
 
 pub mod bench;
 pub mod config;
+mod config_validation;
 pub mod contacts;
 pub mod convert;
 pub mod demos;

@@ -80,15 +80,7 @@ impl Shard {
         if num_envs == 0 {
             return Err(SimError::Config("num_envs must be at least 1".into()));
         }
-        if !(config.physics_hz >= config.control_hz
-            && config.control_hz > 0.0
-            && (0.0..=1.0).contains(&config.ema_alpha))
-        {
-            return Err(SimError::Config(format!(
-                "need physics_hz ≥ control_hz > 0 and ema_alpha in [0,1] (got {} / {} / {})",
-                config.physics_hz, config.control_hz, config.ema_alpha
-            )));
-        }
+        config.validate().map_err(SimError::Config)?;
         let pool: Vec<usize> = (0..shapes.len()).filter(|&i| splits.get(i) == Some(&config.split)).collect();
         if pool.is_empty() {
             return Err(SimError::Config(format!("no objects in split {:?}", config.split)));
