@@ -43,7 +43,8 @@ impl SimConfig {
         }
         check(&mut e, "physics_hz", self.physics_hz, Positive);
         check(&mut e, "control_hz", self.control_hz, Positive);
-        if self.physics_hz.is_finite() && self.control_hz.is_finite() && self.physics_hz < self.control_hz {
+        // Only between two valid rates: a zero or NaN rate has its own message above.
+        if self.physics_hz > 0.0 && self.control_hz > 0.0 && self.physics_hz < self.control_hz {
             e.push(format!(
                 "sim.physics_hz ({}) must be at least sim.control_hz ({}): one physics step per control step at least",
                 self.physics_hz, self.control_hz
@@ -134,6 +135,7 @@ mod tests {
         ] {
             assert!(err.contains(part), "missing `{part}` in: {err}");
         }
+        assert!(!err.contains("at least sim.control_hz"), "a zero rate gets one message, not two: {err}");
     }
 
     #[test]
