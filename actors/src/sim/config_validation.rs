@@ -41,8 +41,16 @@ impl SimConfig {
         if self.objects_per_env == 0 {
             e.push("sim.objects_per_env must be at least 1, got 0".to_string());
         }
-        check(&mut e, "physics_hz", self.physics_hz, Positive);
-        check(&mut e, "control_hz", self.control_hz, Positive);
+        check_all(
+            &mut e,
+            &[
+                ("physics_hz", self.physics_hz, Positive),
+                ("control_hz", self.control_hz, Positive),
+                ("episode_seconds", self.episode_seconds, Positive),
+                ("ema_alpha", self.ema_alpha, UnitOpenClosed),
+                ("arm_speed", self.arm_speed, Positive),
+            ],
+        );
         // Only between two valid rates: a zero or NaN rate has its own message above.
         if self.physics_hz > 0.0 && self.control_hz > 0.0 && self.physics_hz < self.control_hz {
             e.push(format!(
@@ -50,9 +58,6 @@ impl SimConfig {
                 self.physics_hz, self.control_hz
             ));
         }
-        check(&mut e, "episode_seconds", self.episode_seconds, Positive);
-        check(&mut e, "ema_alpha", self.ema_alpha, UnitOpenClosed);
-        check(&mut e, "arm_speed", self.arm_speed, Positive);
         rewards(&mut e, &self.rewards);
         solver(&mut e, &self.solver);
         hand(&mut e, &self.hand);
@@ -60,22 +65,30 @@ impl SimConfig {
     }
 }
 
+/// Each `(key, value, range)` of one section.
+fn check_all(e: &mut Vec<String>, table: &[(&str, f32, Range)]) {
+    for &(key, v, range) in table {
+        check(e, key, v, range);
+    }
+}
+
 fn rewards(e: &mut Vec<String>, r: &RewardWeights) {
     use Range::*;
-    for (key, v) in [
-        ("rewards.alive", r.alive),
-        ("rewards.grab", r.grab),
-        ("rewards.lift", r.lift),
-        ("rewards.reach_goal", r.reach_goal),
-        ("rewards.goal_bonus", r.goal_bonus),
-    ] {
-        check(e, key, v, Finite);
-    }
-    check(e, "rewards.lift_height", r.lift_height, Positive);
-    check(e, "rewards.goal_radius", r.goal_radius, Positive);
-    check(e, "rewards.grab_reached", r.grab_reached, NonNegative);
-    check(e, "rewards.arm_force_limit", r.arm_force_limit, PositiveOrInfinite);
-    check(e, "rewards.table_force_limit", r.table_force_limit, PositiveOrInfinite);
+    check_all(
+        e,
+        &[
+            ("rewards.alive", r.alive, Finite),
+            ("rewards.grab", r.grab, Finite),
+            ("rewards.lift", r.lift, Finite),
+            ("rewards.reach_goal", r.reach_goal, Finite),
+            ("rewards.goal_bonus", r.goal_bonus, Finite),
+            ("rewards.lift_height", r.lift_height, Positive),
+            ("rewards.goal_radius", r.goal_radius, Positive),
+            ("rewards.grab_reached", r.grab_reached, NonNegative),
+            ("rewards.arm_force_limit", r.arm_force_limit, PositiveOrInfinite),
+            ("rewards.table_force_limit", r.table_force_limit, PositiveOrInfinite),
+        ],
+    );
 }
 
 fn solver(e: &mut Vec<String>, s: &SolverConfig) {
@@ -83,30 +96,36 @@ fn solver(e: &mut Vec<String>, s: &SolverConfig) {
     if s.substeps == 0 {
         e.push("sim.solver.substeps must be at least 1, got 0".to_string());
     }
-    check(e, "solver.allowed_linear_error", s.allowed_linear_error, Positive);
-    check(e, "solver.prediction_distance", s.prediction_distance, NonNegative);
-    check(e, "solver.contact_frequency", s.contact_frequency, Positive);
+    check_all(
+        e,
+        &[
+            ("solver.allowed_linear_error", s.allowed_linear_error, Positive),
+            ("solver.prediction_distance", s.prediction_distance, NonNegative),
+            ("solver.contact_frequency", s.contact_frequency, Positive),
+        ],
+    );
 }
 
 fn hand(e: &mut Vec<String>, h: &HandConfig) {
     use Range::*;
-    for (key, v, range) in [
-        ("hand.squeeze_depth", h.squeeze_depth, Positive),
-        ("hand.stop_force", h.stop_force, Positive),
-        ("hand.creep_distance", h.creep_distance, NonNegative),
-        ("hand.creep_speed", h.creep_speed, Positive),
-        ("hand.stiffness", h.stiffness, NonNegative),
-        ("hand.damping", h.damping, NonNegative),
-        ("hand.max_torque", h.max_torque, Positive),
-        ("hand.friction", h.friction, NonNegative),
-        ("hand.link_mass", h.link_mass, Positive),
-        ("hand.armature", h.armature, NonNegative),
-        ("hand.thumb_torque_scale", h.thumb_torque_scale, Positive),
-        ("hand.thumb_stiffness_scale", h.thumb_stiffness_scale, Positive),
-        ("hand.servo_speed", h.servo_speed, Positive),
-    ] {
-        check(e, key, v, range);
-    }
+    check_all(
+        e,
+        &[
+            ("hand.squeeze_depth", h.squeeze_depth, Positive),
+            ("hand.stop_force", h.stop_force, Positive),
+            ("hand.creep_distance", h.creep_distance, NonNegative),
+            ("hand.creep_speed", h.creep_speed, Positive),
+            ("hand.stiffness", h.stiffness, NonNegative),
+            ("hand.damping", h.damping, NonNegative),
+            ("hand.max_torque", h.max_torque, Positive),
+            ("hand.friction", h.friction, NonNegative),
+            ("hand.link_mass", h.link_mass, Positive),
+            ("hand.armature", h.armature, NonNegative),
+            ("hand.thumb_torque_scale", h.thumb_torque_scale, Positive),
+            ("hand.thumb_stiffness_scale", h.thumb_stiffness_scale, Positive),
+            ("hand.servo_speed", h.servo_speed, Positive),
+        ],
+    );
 }
 
 #[cfg(test)]

@@ -34,7 +34,7 @@ enum Phase {
 
 /// Gains and geometry of the script.
 const KP: f32 = 4.0;
-const KR: f32 = 2.5;
+pub(crate) const KR: f32 = 2.5;
 const V_MAX: f32 = 0.35;
 const V_MAX_HOLDING: f32 = 0.35;
 /// Palm bottom sits this far above the grasp point, minus a clearance over the object top.
@@ -407,12 +407,7 @@ impl ScriptedGrasp {
         let w = q_err.scaled_axis() * KR;
         let frames = kinematics::forward(&s.q);
         let qd = kinematics::resolved_rate(&frames, &gp, &Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z), 0.02);
-        let a = cfg.ema_alpha.max(1e-3);
-        for i in 0..6 {
-            // Invert the EMA so the smoothed velocity target lands on the wanted one.
-            let want = qd[i].clamp(-cfg.arm_speed, cfg.arm_speed);
-            out[i] = ((want - (1.0 - a) * s.vel_target[i]) / (a * cfg.arm_speed)).clamp(-1.0, 1.0);
-        }
+        arm_actions_for(cfg, &s.vel_target, &qd, out);
         // The straight fingers are the jaw; the thumb squeezes the object against them, then the
         // fingers curl a little to hook around it.
         let curl = if self.phase == Phase::Close && self.phase_steps < 4 { 0.0 } else { FINGER_CURL };
@@ -422,6 +417,16 @@ impl ScriptedGrasp {
         for k in 0..NUM_SERVOS {
             out[6 + k] = 2.0 * servos[k] - 1.0;
         }
+    }
+}
+
+/// Arm actions (`out[0..6]`) whose EMA-smoothed joint-velocity targets land on `qd`, clamped to
+/// `arm_speed`: the EMA of SPEC §3 inverted from the current targets `vel_target`.
+pub(crate) fn arm_actions_for(cfg: &SimConfig, vel_target: &[f32; 6], qd: &Vector6<f32>, out: &mut [f32]) {
+    let a = cfg.ema_alpha.max(1e-3);
+    for i in 0..6 {
+        let want = qd[i].clamp(-cfg.arm_speed, cfg.arm_speed);
+        out[i] = ((want - (1.0 - a) * vel_target[i]) / (a * cfg.arm_speed)).clamp(-1.0, 1.0);
     }
 }
 

@@ -61,18 +61,15 @@ fn table_press_force_of_the_open_hand_descending_past_the_grasp_height() {
             let p = s.privileged(0);
             let frames = kinematics::forward(&p.q);
             let q_err = UnitQuaternion::from_rotation_matrix(&ctrl.hand_rotation()) * p.flange.rotation.inverse();
-            let w = q_err.scaled_axis() * 2.5;
+            let w = q_err.scaled_axis() * scripted::KR;
             let qd = kinematics::resolved_rate(
                 &frames,
                 &p.grasp_point,
                 &Vector6::new(0.0, 0.0, -PRESS_SPEED, w.x, w.y, w.z),
                 0.02,
             );
-            let alpha = cfg.ema_alpha;
-            for i in 0..6 {
-                let want = qd[i].clamp(-cfg.arm_speed, cfg.arm_speed);
-                a[i] = ((want - (1.0 - alpha) * p.vel_target[i]) / (alpha * cfg.arm_speed)).clamp(-1.0, 1.0);
-            }
+            scripted::arm_actions_for(&cfg, &p.vel_target, &qd, &mut a);
+            // Fingers straight (servo action −1); the thumb keeps the opposition the script chose.
             for v in a.iter_mut().skip(7) {
                 *v = -1.0;
             }
