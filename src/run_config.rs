@@ -190,7 +190,8 @@ impl Default for RunConfig {
     }
 }
 
-/// The reward fields a resolved config carried before `sim.rewards.goal_after_lift` existed.
+/// The reward fields a resolved config carried before `sim.rewards.goal_after_lift` existed (and
+/// every resolved config since: a table with all of them was written by `train`, not by hand).
 const REWARD_FIELDS_BEFORE_GOAL_GATE: [&str; 10] = [
     "alive",
     "grab",
@@ -205,8 +206,9 @@ const REWARD_FIELDS_BEFORE_GOAL_GATE: [&str; 10] = [
 ];
 
 /// A run's resolved config from before the goal gate (a full `[sim.rewards]` table without
-/// `goal_after_lift`) was trained with the goal terms paid from the first step: resuming or
-/// evaluating it keeps that reward instead of switching to the newer default.
+/// `goal_after_lift`) was trained with the goal terms paid from the first step, one from before
+/// the lift deadband with every rise paid: resuming or evaluating it keeps that reward instead of
+/// switching to the newer defaults.
 fn keep_rewards_of_older_runs(doc: &mut toml::Table, path: &Path) {
     let Some(rewards) = doc.get_mut("sim").and_then(|s| s.get_mut("rewards")).and_then(|r| r.as_table_mut()) else {
         return;
@@ -216,6 +218,11 @@ fn keep_rewards_of_older_runs(doc: &mut toml::Table, path: &Path) {
     {
         rewards.insert("goal_after_lift".into(), toml::Value::Boolean(false));
         tracing::info!(config = %path.display(), "a run from before sim.rewards.goal_after_lift: goal terms paid from the first step, as it was trained");
+    }
+    if !rewards.contains_key("lift_deadband") && REWARD_FIELDS_BEFORE_GOAL_GATE.iter().all(|k| rewards.contains_key(*k))
+    {
+        rewards.insert("lift_deadband".into(), toml::Value::Float(0.0));
+        tracing::info!(config = %path.display(), "a run from before sim.rewards.lift_deadband: every rise of the target pays lift, as it was trained");
     }
 }
 
@@ -442,6 +449,27 @@ mod tests {
             RunConfig::load_for_resume(&path, &[]).unwrap().sim.rewards.goal_after_lift,
             "a newer run keeps the gate"
         );
+    }
+
+    #[test]
+    fn a_run_from_before_the_lift_deadband_keeps_paying_every_rise() {
+        let fresh = RunConfig::resolve("tabletop-1", &[]).unwrap();
+        assert!(fresh.sim.rewards.lift_deadband > 0.0, "presets get the deadband");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        let older: Vec<_> =
+            fresh.to_toml().unwrap().lines().filter(|l| !l.starts_with("lift_deadband")).map(String::from).collect();
+        std::fs::write(&path, older.join("\n")).unwrap();
+        assert_eq!(RunConfig::load(&path).unwrap().sim.rewards.lift_deadband, 0.0, "eval of an older run");
+        assert_eq!(
+            RunConfig::load_for_resume(&path, &[]).unwrap().sim.rewards.lift_deadband,
+            0.0,
+            "resume of an older run"
+        );
+        std::fs::write(&path, fresh.to_toml().unwrap()).unwrap();
+        assert_eq!(RunConfig::load(&path).unwrap().sim.rewards.lift_deadband, fresh.sim.rewards.lift_deadband);
+        let bad = RunConfig::resolve("tabletop-1", &["sim.rewards.lift_deadband=0.2".into()]).unwrap_err();
+        assert!(format!("{bad:#}").contains("sim.rewards.lift_deadband (0.2) must be below"), "{bad:#}");
     }
 
     /// docs/config.md must name every key a run config has (dotted path in backticks).

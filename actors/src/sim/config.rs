@@ -28,6 +28,12 @@ pub struct RewardWeights {
     pub goal_bonus: f32,
     /// `h_lifted`, metres: lift reward saturates and the `lifted` flag latches here.
     pub lift_height: f32,
+    /// Rises of the target's lowest point up to this height pay no lift reward, metres. An object
+    /// dropped slightly tilted rocks flat in the first control steps after the settle and stays
+    /// 0.7–1.6 mm higher (cups, bottles, fruit): paid 40 × that every step, it earned 1–6 per
+    /// episode untouched — as much as the whole grab term — and ending an episode forfeits it, a
+    /// reason to keep the hand away from the target. 0 pays every rise, as runs before it did.
+    pub lift_deadband: f32,
     /// `d̄_goal`, metres: the goal bonus pays and the `goal` flag latches below this distance.
     pub goal_radius: f32,
     /// Mean fingertip→target distance below which the grab term is exhausted, metres.
@@ -54,6 +60,7 @@ impl Default for RewardWeights {
             reach_goal: 100.0,
             goal_bonus: 10.0,
             lift_height: 0.10,
+            lift_deadband: 0.005,
             goal_radius: 0.05,
             grab_reached: 0.06,
             arm_force_limit: 5.0,

@@ -83,12 +83,19 @@ fn rewards(e: &mut Vec<String>, r: &RewardWeights) {
             ("rewards.reach_goal", r.reach_goal, Finite),
             ("rewards.goal_bonus", r.goal_bonus, Finite),
             ("rewards.lift_height", r.lift_height, Positive),
+            ("rewards.lift_deadband", r.lift_deadband, NonNegative),
             ("rewards.goal_radius", r.goal_radius, Positive),
             ("rewards.grab_reached", r.grab_reached, NonNegative),
             ("rewards.arm_force_limit", r.arm_force_limit, PositiveOrInfinite),
             ("rewards.table_force_limit", r.table_force_limit, PositiveOrInfinite),
         ],
     );
+    if r.lift_deadband >= r.lift_height {
+        e.push(format!(
+            "sim.rewards.lift_deadband ({}) must be below sim.rewards.lift_height ({}): no lift would ever pay",
+            r.lift_deadband, r.lift_height
+        ));
+    }
 }
 
 fn solver(e: &mut Vec<String>, s: &SolverConfig) {

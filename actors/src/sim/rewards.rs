@@ -56,8 +56,9 @@ pub fn step_terms(w: &RewardWeights, prev: &RewardInputs, now: &RewardInputs, li
         grab: w.grab * grab_delta,
         // SPEC §5 pays the height above the support, never below zero: an object pushed into the
         // table, tipped from a tilted rest or knocked off the table must not cost reward (safety
-        // and clumsiness are handled by termination, not penalties).
-        lift: w.lift * now.lift_height.clamp(0.0, w.lift_height),
+        // and clumsiness are handled by termination, not penalties). Rises within the deadband are
+        // the object settling, not a lift, and pay nothing.
+        lift: if now.lift_height > w.lift_deadband { w.lift * now.lift_height.min(w.lift_height) } else { 0.0 },
         reach_goal: w.reach_goal * (prev.goal_distance - now.goal_distance),
         goal_bonus: if now.goal_distance < w.goal_radius { w.goal_bonus } else { 0.0 },
     };
@@ -81,6 +82,20 @@ mod tests {
         assert!((t.lift - 40.0 * 0.10).abs() < 1e-6);
         let t = step_terms(&w, &inputs(0.3, 0.0, 0.4), &inputs(0.3, -0.3, 0.4), true);
         assert_eq!(t.lift, 0.0, "an object below where it rested (knocked off, tipped) pays nothing");
+    }
+
+    #[test]
+    fn rises_within_the_deadband_are_settling_and_pay_nothing() {
+        let w = RewardWeights::default();
+        assert!(w.lift_deadband > 0.0016, "the default must cover the measured 1.6 mm settling rise");
+        let t = step_terms(&w, &inputs(0.3, 0.0, 0.4), &inputs(0.3, 0.0016, 0.4), true);
+        assert_eq!(t.lift, 0.0, "a cup rocking flat after the drop is not lifted");
+        let just_above = w.lift_deadband + 0.001;
+        let t = step_terms(&w, &inputs(0.3, 0.0, 0.4), &inputs(0.3, just_above, 0.4), true);
+        assert!((t.lift - 40.0 * just_above).abs() < 1e-6, "past the deadband the whole height pays");
+        let w0 = RewardWeights { lift_deadband: 0.0, ..RewardWeights::default() };
+        let t = step_terms(&w0, &inputs(0.3, 0.0, 0.4), &inputs(0.3, 0.0016, 0.4), true);
+        assert!((t.lift - 40.0 * 0.0016).abs() < 1e-6, "deadband 0 pays every rise, as older runs did");
     }
 
     #[test]
