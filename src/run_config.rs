@@ -190,9 +190,10 @@ impl Default for RunConfig {
     }
 }
 
-/// The reward fields a resolved config carried before `sim.rewards.goal_after_lift` existed (and
-/// every resolved config since: a table with all of them was written by `train`, not by hand).
-const REWARD_FIELDS_BEFORE_GOAL_GATE: [&str; 10] = [
+/// The reward fields every resolved config has carried since the first runs: a `[sim.rewards]`
+/// table with all of them was written by `train`, not by hand, so a key missing from it was added
+/// to the project after the run.
+const REWARD_FIELDS_OF_EVERY_RESOLVED_CONFIG: [&str; 10] = [
     "alive",
     "grab",
     "lift",
@@ -205,24 +206,29 @@ const REWARD_FIELDS_BEFORE_GOAL_GATE: [&str; 10] = [
     "table_force_limit",
 ];
 
-/// A run's resolved config from before the goal gate (a full `[sim.rewards]` table without
-/// `goal_after_lift`) was trained with the goal terms paid from the first step, one from before
-/// the lift deadband with every rise paid: resuming or evaluating it keeps that reward instead of
-/// switching to the newer defaults.
+/// Reward settings added after runs had been recorded: key, the value that reproduces how those
+/// runs were trained (their default would change the reward), and what that value means.
+fn reward_settings_older_runs_lack() -> [(&'static str, toml::Value, &'static str); 2] {
+    [
+        ("goal_after_lift", toml::Value::Boolean(false), "goal terms paid from the first step"),
+        ("lift_deadband", toml::Value::Float(0.0), "every rise of the target pays lift"),
+    ]
+}
+
+/// A run's resolved config from before a reward setting existed keeps the reward it was trained
+/// with when it is resumed or evaluated, instead of switching to the newer default.
 fn keep_rewards_of_older_runs(doc: &mut toml::Table, path: &Path) {
     let Some(rewards) = doc.get_mut("sim").and_then(|s| s.get_mut("rewards")).and_then(|r| r.as_table_mut()) else {
         return;
     };
-    if !rewards.contains_key("goal_after_lift")
-        && REWARD_FIELDS_BEFORE_GOAL_GATE.iter().all(|k| rewards.contains_key(*k))
-    {
-        rewards.insert("goal_after_lift".into(), toml::Value::Boolean(false));
-        tracing::info!(config = %path.display(), "a run from before sim.rewards.goal_after_lift: goal terms paid from the first step, as it was trained");
+    if !REWARD_FIELDS_OF_EVERY_RESOLVED_CONFIG.iter().all(|k| rewards.contains_key(*k)) {
+        return;
     }
-    if !rewards.contains_key("lift_deadband") && REWARD_FIELDS_BEFORE_GOAL_GATE.iter().all(|k| rewards.contains_key(*k))
-    {
-        rewards.insert("lift_deadband".into(), toml::Value::Float(0.0));
-        tracing::info!(config = %path.display(), "a run from before sim.rewards.lift_deadband: every rise of the target pays lift, as it was trained");
+    for (key, trained_with, meaning) in reward_settings_older_runs_lack() {
+        if !rewards.contains_key(key) {
+            tracing::info!(config = %path.display(), "a run from before sim.rewards.{key}: {meaning}, as it was trained");
+            rewards.insert(key.into(), trained_with);
+        }
     }
 }
 
