@@ -5,6 +5,11 @@ use clap::Parser;
 use cli::{Cli, Command};
 
 fn main() -> std::process::ExitCode {
+    // Dropped when `main` returns, before the statics' finalisers run: it shuts Zenoh's runtimes
+    // (their rx/tx threads) down. Without it a transport a thread is still dropping at exit (one
+    // to a child the supervisor has just killed) touches the shared-memory statics after their
+    // finaliser and aborts the process — a finished run seen as a failed exit status.
+    let _zenoh_runtimes = zenoh_runtime::ZRuntimePoolGuard;
     let cli = Cli::parse();
     tracing_subscriber::fmt()
         .with_env_filter(
