@@ -54,6 +54,10 @@ pub struct EvalReport {
     /// the task's result.
     #[serde(default)]
     pub head_start_steps: u32,
+    /// Where the simulation settings came from (a run config's path, or "built-in"); set by
+    /// `promptpick eval`, which is what the figures of docs/runs and docs/results come from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settings_from: Option<String>,
 }
 
 /// A policy file's network: a teacher or a student.
@@ -263,6 +267,7 @@ pub fn evaluate_traced(
         mean_return: returns.iter().sum::<f64>() / returns.len().max(1) as f64,
         per_seed,
         head_start_steps: spec.head_start_steps,
+        settings_from: None,
         per_object: objects
             .into_iter()
             .map(|(name, (n, l, g))| ObjectRow {

@@ -128,6 +128,7 @@ mod tests {
             per_seed: vec![(1, 0.5, 0.2), (2, 0.3, 0.2)],
             per_object: Vec::new(),
             head_start_steps: 0,
+            settings_from: None,
         }
     }
 

@@ -58,6 +58,8 @@ fn a_student_is_evaluated_with_the_segmenter_in_the_loop() -> Res {
             "4",
             "--switch-scale",
             "2",
+            // A bare weights file in a temp folder: no run config beside it.
+            "--builtin-settings",
             "--json",
         ])
         .output()?;
@@ -66,9 +68,10 @@ fn a_student_is_evaluated_with_the_segmenter_in_the_loop() -> Res {
     let last = stdout.lines().last().ok_or("no output")?;
     let json: serde_json::Value = serde_json::from_str(last)?;
     assert_eq!(json["episodes"], 2);
+    assert_eq!(json["settings_from"], "built-in");
     let policy = path.to_str().ok_or("path")?;
     let bad = Command::new(env!("CARGO_BIN_EXE_promptpick"))
-        .args(["eval", "--policy", policy, "--miss-scale=-1"])
+        .args(["eval", "--policy", policy, "--builtin-settings", "--miss-scale=-1"])
         .output()?;
     assert!(!bad.status.success());
     let stderr = String::from_utf8_lossy(&bad.stderr);

@@ -69,6 +69,32 @@ fn eval_reports_rates_for_a_trained_policy_file() {
     let lifted = report["lifted"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&lifted));
     assert_eq!(report["per_seed"].as_array().unwrap().len(), 2);
+    assert_eq!(report["settings_from"].as_str(), run.join("config.toml").to_str(), "{report}");
+
+    // The same weights away from their run directory: refused, naming both ways out, since the
+    // built-in settings (another arm speed) would score the policy wrongly without saying so.
+    let alone = dir.path().join("copies/policy.safetensors");
+    std::fs::create_dir_all(alone.parent().unwrap()).unwrap();
+    std::fs::copy(run.join("policy.safetensors"), &alone).unwrap();
+    let out = std::process::Command::new(exe())
+        .args(["eval", "--policy"])
+        .arg(&alone)
+        .args(["--episodes", "2", "--envs", "2", "--seeds", "1", "--json"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "evaluated without its settings: {stderr}");
+    assert!(stderr.contains("no run config beside") && stderr.contains("--run-config"), "{stderr}");
+    assert!(stderr.contains("--builtin-settings"), "{stderr}");
+    let out = std::process::Command::new(exe())
+        .args(["eval", "--policy"])
+        .arg(&alone)
+        .arg("--run-config")
+        .arg(run.join("config.toml"))
+        .args(["--episodes", "2", "--envs", "2", "--seeds", "1", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
 #[test]

@@ -176,11 +176,8 @@ pub struct EvalCmd {
     /// Students: multiply the synthetic segmenter's switch-to-a-neighbour rates by this.
     #[arg(long, default_value_t = 1.0)]
     pub switch_scale: f64,
-    /// The run config whose simulation settings (action scaling, hand, solver, rewards) the policy
-    /// was trained with. Default: the `config.toml` beside the policy file or one folder up (a
-    /// run directory); without one, the built-in defaults.
-    #[arg(long)]
-    pub run_config: Option<PathBuf>,
+    #[command(flatten)]
+    pub settings: TrainedSettingsArgs,
     /// Diagnostic, not the task's result: begin every episode after this many control steps of
     /// the scripted grasp (stopping once it has closed the hand), as training's `[head_start]`
     /// does for some episodes. 0 (default) starts at the reset.
@@ -265,30 +262,70 @@ fn render_ms_per_frame(scene: &SceneArgs, envs: usize) -> anyhow::Result<f64> {
     Ok(started.elapsed().as_secs_f64() * 1e3 / frames as f64)
 }
 
-/// The simulation, camera and segmenter settings `policy` was trained with (its run config's, or
-/// the built-in defaults without one), saying on stderr where they came from.
+/// Where a policy's simulation settings come from when it is evaluated.
+#[derive(Args, Debug)]
+pub struct TrainedSettingsArgs {
+    /// The run config whose simulation settings (action scaling, hand, solver, rewards), camera
+    /// and segmenter the policy was trained with. Default: the `config.toml` beside the policy
+    /// file or one folder up (a run directory).
+    #[arg(long, conflicts_with = "builtin_settings")]
+    pub run_config: Option<PathBuf>,
+    /// Evaluate under the built-in default settings when no run config is beside the policy.
+    /// Without this flag that is an error: a policy run at another arm speed than it was trained
+    /// at moves wrongly and scores near zero, which reads like a bad policy.
+    #[arg(long)]
+    pub builtin_settings: bool,
+}
+
+/// The settings an evaluation ran under: the simulation, camera and segmenter settings, and where
+/// they came from (a run config's path, or "built-in" where `--builtin-settings` allowed them).
+pub(super) struct TrainedSettings {
+    pub sim: SimConfig,
+    pub camera: CameraConfig,
+    pub segmenter: ServiceConfig,
+    pub source: String,
+}
+
+/// The simulation, camera and segmenter settings `policy` was trained with: its run config's, or
+/// the built-in defaults where the caller asked for them; saying on stderr where they came from.
 pub(super) fn trained_settings(
     policy: &std::path::Path,
-    run_config: Option<&std::path::Path>,
-) -> anyhow::Result<(SimConfig, CameraConfig, ServiceConfig)> {
-    Ok(match promptpick::eval::trained_run_config(policy, run_config)? {
+    args: &TrainedSettingsArgs,
+) -> anyhow::Result<TrainedSettings> {
+    match promptpick::eval::trained_run_config(policy, args.run_config.as_deref())? {
         Some((run, path)) => {
             eprintln!("simulation, camera and segmenter settings from {}", path.display());
-            (run.sim, run.camera, run.segmenter)
+            Ok(TrainedSettings {
+                sim: run.sim,
+                camera: run.camera,
+                segmenter: run.segmenter,
+                source: path.display().to_string(),
+            })
         }
-        None => {
-            eprintln!("no run config beside {}: built-in simulation settings", policy.display());
-            (SimConfig::default(), CameraConfig::default(), ServiceConfig::default())
+        None if args.builtin_settings => {
+            eprintln!("no run config beside {}: built-in settings (--builtin-settings)", policy.display());
+            Ok(TrainedSettings {
+                sim: SimConfig::default(),
+                camera: CameraConfig::default(),
+                segmenter: ServiceConfig::default(),
+                source: "built-in".into(),
+            })
         }
-    })
+        None => anyhow::bail!(
+            "no run config beside {} (looked for config.toml in its folder and the one above): the settings it \
+             was trained with (sim.arm_speed, sim.ema_alpha, …) decide how its actions move the arm; pass \
+             --run-config FILE, or --builtin-settings to evaluate under the built-in defaults",
+            policy.display()
+        ),
+    }
 }
 
 pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
     tch::set_num_threads(1);
     let policy = load_policy(&cmd.policy)?;
-    let (base, camera, segmenter) = trained_settings(&cmd.policy, cmd.run_config.as_deref())?;
+    let TrainedSettings { sim, camera, segmenter, source } = trained_settings(&cmd.policy, &cmd.settings)?;
     let spec = EvalSpec {
-        sim: cmd.scene.applied_to(base),
+        sim: cmd.scene.applied_to(sim),
         objects: cmd.scene.object_set()?,
         episodes: cmd.budget.episodes,
         seeds: cmd.budget.seed_list(),
@@ -296,7 +333,7 @@ pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
         head_start_steps: cmd.head_start_steps,
     };
     let trace = cmd.trace.as_deref().map(EvalTrace::create).transpose()?;
-    let report = match &policy {
+    let mut report = match &policy {
         LoadedPolicy::Teacher(net) => evaluate_traced(&mut TeacherEval::new(net), &spec, trace)?,
         LoadedPolicy::Student(net) => {
             anyhow::ensure!(
@@ -320,5 +357,6 @@ pub fn eval_cmd(cmd: EvalCmd) -> anyhow::Result<()> {
             report.lifted, report.lifted_std, report.goal, report.goal_std, report.episodes
         );
     }
+    report.settings_from = Some(source);
     print_json(&report)
 }

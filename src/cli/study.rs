@@ -10,7 +10,7 @@ use promptpick_common::models::MemoryKind;
 use promptpick_segmenter::ServiceConfig;
 
 use super::bench::parse_memory;
-use super::sim::{EvalBudgetArgs, SceneArgs, trained_settings};
+use super::sim::{EvalBudgetArgs, SceneArgs, TrainedSettings, TrainedSettingsArgs, trained_settings};
 
 #[derive(Subcommand, Debug)]
 pub enum StudyCmd {
@@ -50,8 +50,8 @@ pub enum StudyCmd {
         /// the simulation, camera and segmenter settings.
         #[arg(long)]
         policy: PathBuf,
-        #[arg(long)]
-        run_config: Option<PathBuf>,
+        #[command(flatten)]
+        settings: TrainedSettingsArgs,
         #[command(flatten)]
         scene: SceneArgs,
         #[command(flatten)]
@@ -82,12 +82,12 @@ pub fn study_cmd(cmd: StudyCmd) -> anyhow::Result<()> {
             println!("wrote {}/context_study.{{csv,md,png}}", spec.out.display());
             Ok(())
         }
-        StudyCmd::Robustness { policy, run_config, scene, budget, miss_scales, switch_scales, out } => {
+        StudyCmd::Robustness { policy, settings, scene, budget, miss_scales, switch_scales, out } => {
             tch::set_num_threads(1);
             let LoadedPolicy::Student(net) = load_policy(&policy)? else {
                 anyhow::bail!("{}: the robustness study needs a student (a teacher sees no masks)", policy.display());
             };
-            let (base, camera, segmenter) = trained_settings(&policy, run_config.as_deref())?;
+            let TrainedSettings { sim: base, camera, segmenter, .. } = trained_settings(&policy, &settings)?;
             let eval = EvalSpec {
                 sim: scene.applied_to(base),
                 objects: scene.object_set()?,
