@@ -89,6 +89,17 @@ fn a_killed_learner_resumes_from_its_last_valid_checkpoint_and_a_corrupt_one_is_
     assert!(done_before - resumed_from <= 2 * every, "resumed from {resumed_from} after {done_before} iterations");
     let rows = metrics_rows(&run);
     assert_eq!(rows.last().unwrap()[0], 14.0, "the resumed run reached the budget");
+    // The rows the killed learner wrote after its checkpoint were rolled back, not doubled: one
+    // row per iteration, and env_steps counts each iteration's samples once.
+    let iterations: Vec<u64> = rows.iter().map(|r| r[0] as u64).collect();
+    assert_eq!(iterations, (1..=14).collect::<Vec<_>>(), "one metrics.csv row per iteration");
+    let steps: Vec<f64> = rows.iter().map(|r| r[2]).collect();
+    let per_iteration = steps[0];
+    assert!(steps.iter().enumerate().all(|(i, s)| *s == per_iteration * (i + 1) as f64), "env_steps {steps:?}");
+    let aside = read(&run.join("metrics.rolled_back.csv"));
+    let aside_iterations: Vec<u64> =
+        aside.lines().skip(1).filter_map(|l| l.split(',').next()?.parse::<f64>().ok()).map(|i| i as u64).collect();
+    assert!(!aside_iterations.is_empty() && aside_iterations.iter().all(|i| *i > resumed_from), "{aside}");
 }
 
 #[test]

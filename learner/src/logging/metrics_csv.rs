@@ -89,6 +89,55 @@ fn widen(path: &Path, old_width: usize, columns: &[&str]) -> std::io::Result<()>
     std::fs::rename(&tmp, path)
 }
 
+/// Rolls `path` back to the rows of iterations up to `last_kept` (the first column), for a run
+/// resumed from a checkpoint older than its last rows: a learner killed between checkpoints wrote
+/// rows of updates whose weights were lost, and the resumed run does those iterations again.
+/// Without this the file held two rows per such iteration and every later row's env_steps and
+/// wall_seconds counted the lost ones too. A torn row (a learner killed while writing it: another
+/// number of fields) goes as well. The dropped rows are appended to `<stem>.rolled_back.csv`
+/// beside it, so nothing is lost; the rewrite is atomic. Returns how many rows went.
+pub fn roll_back(path: &Path, last_kept: u64) -> Result<usize, MetricsCsvError> {
+    let io = |source| MetricsCsvError::Io { path: path.to_path_buf(), source };
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(io(e)),
+    };
+    let mut lines = text.lines();
+    let Some(header) = lines.next() else { return Ok(0) };
+    let width = header.split(',').count();
+    let kept_row = |line: &str| {
+        let iteration = line.split(',').next().and_then(|v| v.trim().parse::<f64>().ok());
+        line.split(',').count() == width && iteration.is_some_and(|i| i <= last_kept as f64)
+    };
+    let (kept, dropped): (Vec<&str>, Vec<&str>) = lines.filter(|l| !l.trim().is_empty()).partition(|l| kept_row(l));
+    if dropped.is_empty() {
+        return Ok(0);
+    }
+    let aside = path.with_extension("rolled_back.csv");
+    let mut aside_text = if aside.exists() { String::new() } else { format!("{header}\n") };
+    for line in &dropped {
+        aside_text.push_str(line);
+        aside_text.push('\n');
+    }
+    let aside_io = |source| MetricsCsvError::Io { path: aside.clone(), source };
+    OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&aside)
+        .and_then(|mut f| f.write_all(aside_text.as_bytes()))
+        .map_err(aside_io)?;
+    let mut out = format!("{header}\n");
+    for line in kept {
+        out.push_str(line);
+        out.push('\n');
+    }
+    let tmp = path.with_extension("csv.rollback");
+    std::fs::write(&tmp, out).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)?;
+    Ok(dropped.len())
+}
+
 /// Reads a metrics file back as (columns, rows); used for plots and the report command.
 pub fn read_metrics_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), MetricsCsvError> {
     let io = |source| MetricsCsvError::Io { path: path.to_path_buf(), source };
@@ -132,6 +181,31 @@ mod tests {
         // A header that is not a prefix (a column renamed) is still refused.
         let err = MetricsCsv::open(&path, &["iteration", "loss", "share"]).err().unwrap();
         assert!(matches!(err, MetricsCsvError::HeaderMismatch { .. }), "{err}");
+    }
+
+    #[test]
+    fn a_resume_from_an_older_checkpoint_rolls_the_lost_iterations_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("metrics.csv");
+        let mut csv = MetricsCsv::open(&path, &["iteration", "env_steps"]).unwrap();
+        for i in 1..=5 {
+            csv.append(&[f64::from(i), f64::from(i * 100)]).unwrap();
+        }
+        drop(csv);
+        // The learner was killed while writing iteration 6's row.
+        OpenOptions::new().append(true).open(&path).unwrap().write_all(b"6,6").unwrap();
+        assert_eq!(roll_back(&path, 3).unwrap(), 3, "rows 4, 5 and the torn one");
+        let (_, rows) = read_metrics_csv(&path).unwrap();
+        assert_eq!(rows, vec![vec![1.0, 100.0], vec![2.0, 200.0], vec![3.0, 300.0]]);
+        let (cols, aside) = read_metrics_csv(&dir.path().join("metrics.rolled_back.csv")).unwrap();
+        assert_eq!(cols, vec!["iteration", "env_steps"]);
+        assert_eq!(aside[..2], [vec![4.0, 400.0], vec![5.0, 500.0]]);
+        // The resumed run appends after iteration 3, once per iteration.
+        MetricsCsv::open(&path, &["iteration", "env_steps"]).unwrap().append(&[4.0, 400.0]).unwrap();
+        let (_, rows) = read_metrics_csv(&path).unwrap();
+        assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), [1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(roll_back(&path, 4).unwrap(), 0, "nothing past the checkpoint: untouched");
+        assert_eq!(roll_back(&dir.path().join("absent.csv"), 4).unwrap(), 0);
     }
 
     #[test]

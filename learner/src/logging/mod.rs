@@ -5,6 +5,6 @@ pub mod metrics_csv;
 pub mod plot;
 pub mod tfevents;
 
-pub use metrics_csv::{MetricsCsv, MetricsCsvError, read_metrics_csv};
+pub use metrics_csv::{MetricsCsv, MetricsCsvError, read_metrics_csv, roll_back};
 pub use plot::{Series, write_line_plot};
 pub use tfevents::EventWriter;

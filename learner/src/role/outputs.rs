@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::logging::{EventWriter, MetricsCsv, Series, read_metrics_csv, write_line_plot};
+use crate::logging::{EventWriter, MetricsCsv, Series, read_metrics_csv, roll_back, write_line_plot};
 
 /// metrics.csv columns, in order. `term_*` are mean per-episode weighted reward terms.
 pub const COLUMNS: &[&str] = &[
@@ -57,14 +57,27 @@ impl RunOutputs {
         Ok(Self { dir: run_dir.to_path_buf(), csv, events })
     }
 
-    /// `(env_steps, wall_seconds)` of the last row of an existing metrics.csv, so a resumed run's
-    /// axes continue where they stopped.
-    pub fn resume_offsets(run_dir: &Path) -> (u64, f64) {
-        let Ok((cols, rows)) = read_metrics_csv(&run_dir.join("metrics.csv")) else { return (0, 0.0) };
+    /// `(env_steps, wall_seconds)` at `iteration`, the checkpoint a run resumes from, so its axes
+    /// continue where that checkpoint left them: metrics.csv is first rolled back to it
+    /// (`roll_back`: rows written after the checkpoint by a learner that was then killed
+    /// describe updates the resumed run does again), then its last row gives the offsets.
+    pub fn resume_offsets(run_dir: &Path, iteration: u64) -> anyhow::Result<(u64, f64)> {
+        let path = run_dir.join("metrics.csv");
+        let dropped = roll_back(&path, iteration)?;
+        if dropped > 0 {
+            tracing::warn!(
+                rows = dropped,
+                iteration,
+                "metrics.csv rolled back to the checkpoint; the dropped rows are in metrics.rolled_back.csv"
+            );
+        }
+        let Ok((cols, rows)) = read_metrics_csv(&path) else { return Ok((0, 0.0)) };
         let col = |name: &str| cols.iter().position(|c| c == name);
         match (rows.last(), col("env_steps"), col("wall_seconds")) {
-            (Some(r), Some(s), Some(w)) => (r.get(s).copied().unwrap_or(0.0) as u64, r.get(w).copied().unwrap_or(0.0)),
-            _ => (0, 0.0),
+            (Some(r), Some(s), Some(w)) => {
+                Ok((r.get(s).copied().unwrap_or(0.0) as u64, r.get(w).copied().unwrap_or(0.0)))
+            }
+            _ => Ok((0, 0.0)),
         }
     }
 

@@ -65,7 +65,7 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
         attach_demos(&mut ppo, &ppo_config, config.seed, iteration, device)?;
     }
     let (mut env_steps, wall_offset) =
-        if config.resume { RunOutputs::resume_offsets(&config.run_dir) } else { (0, 0.0) };
+        if config.resume { RunOutputs::resume_offsets(&config.run_dir, iteration)? } else { (0, 0.0) };
     let mut outputs = RunOutputs::open(&config.run_dir)?;
 
     let registry = prometheus::Registry::new();
