@@ -54,10 +54,12 @@ fn a_killed_student_learner_is_resumed_from_its_checkpoint_and_the_run_finishes(
     let log = read(&run.join("logs/learner.log"));
     assert!(log.contains("resumed the student stage"), "the restarted learner did not resume:\n{log}");
     let rows = distill_rows(&run);
-    // Rows written before the kill stay; the resumed learner appends until 8 updates are done, so
-    // the last version is past 9 (8 updates + the initial version, + 1 re-publication on resume).
+    // Rows up to the checkpoint stay, those the killed learner wrote after it are rolled back (its
+    // updates are done again): one row per update, 8 in all, versions rising; the last is past 9
+    // (8 updates + the initial version, + 1 re-publication on resume).
     let versions: Vec<u64> = rows.iter().map(|r| r[0] as u64).collect();
-    assert!(versions.len() >= 8, "{versions:?}");
+    assert_eq!(versions.len(), 8, "one distill.csv row per update: {versions:?}");
+    assert!(versions.windows(2).all(|w| w[0] < w[1]), "{versions:?}");
     assert!(*versions.last().unwrap() >= 10, "{versions:?}");
     assert!(run.join("student.safetensors").exists());
 }

@@ -163,7 +163,7 @@ pub async fn run(config: DistillLearnerConfig, shutdown: watch::Receiver<bool>) 
         _ => EpisodeDataset::new(config.dagger.capacity_steps),
     };
     let csv = match &config.run_dir {
-        Some(dir) => Some(DistillCsv::open(dir, config.resume)?),
+        Some(dir) => Some(DistillCsv::open(dir, config.resume, version - 1)?),
         None => None,
     };
     let checkpoint = |dagger: &Dagger, version: u64, dataset: &EpisodeDataset| -> anyhow::Result<()> {
@@ -358,11 +358,22 @@ struct DistillCsv {
 }
 
 impl DistillCsv {
-    /// Starts the file afresh, or (resuming) keeps an existing one and appends to it.
-    fn open(dir: &std::path::Path, resume: bool) -> anyhow::Result<Self> {
+    /// Starts the file afresh, or (resuming) keeps an existing one and appends to it, rolled back
+    /// to `last_version`, the checkpoint's: rows a killed learner wrote after it describe updates
+    /// the resumed run does again (`logging::roll_back`; they are kept in distill.rolled_back.csv).
+    fn open(dir: &std::path::Path, resume: bool, last_version: u64) -> anyhow::Result<Self> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let path = dir.join("distill.csv");
-        if !(resume && path.exists()) {
+        if resume && path.exists() {
+            let dropped = crate::logging::roll_back(&path, last_version)?;
+            if dropped > 0 {
+                tracing::warn!(
+                    rows = dropped,
+                    last_version,
+                    "distill.csv rolled back to the checkpoint; the dropped rows are in distill.rolled_back.csv"
+                );
+            }
+        } else {
             crate::checkpoint::write_atomic(&path, CSV_HEADER.as_bytes())?;
         }
         Ok(Self { path })
