@@ -365,14 +365,7 @@ impl DistillCsv {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let path = dir.join("distill.csv");
         if resume && path.exists() {
-            let dropped = crate::logging::roll_back(&path, last_version)?;
-            if dropped > 0 {
-                tracing::warn!(
-                    rows = dropped,
-                    last_version,
-                    "distill.csv rolled back to the checkpoint; the dropped rows are in distill.rolled_back.csv"
-                );
-            }
+            crate::logging::roll_back(&path, last_version)?;
         } else {
             crate::checkpoint::write_atomic(&path, CSV_HEADER.as_bytes())?;
         }

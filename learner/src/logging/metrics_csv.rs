@@ -73,19 +73,28 @@ impl MetricsCsv {
 }
 
 /// Rewrites `path` (a header of `old_width` columns) under `columns`, padding each row with `NaN`
-/// for the new trailing columns; atomic (a temporary file renamed over the old one).
+/// for the new trailing columns; atomic.
 fn widen(path: &Path, old_width: usize, columns: &[&str]) -> std::io::Result<()> {
     let text = std::fs::read_to_string(path)?;
     let pad = ",NaN".repeat(columns.len().saturating_sub(old_width));
-    let mut out = columns.join(",");
-    out.push('\n');
-    for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
-        out.push_str(line);
-        out.push_str(&pad);
+    let rows = text.lines().skip(1).filter(|l| !l.trim().is_empty()).map(|l| format!("{l}{pad}"));
+    replace_file(path, &table_text(Some(&columns.join(",")), rows))
+}
+
+/// A header (if any) and rows, one per line.
+fn table_text(header: Option<&str>, rows: impl IntoIterator<Item = impl AsRef<str>>) -> String {
+    let mut out = header.map(|h| format!("{h}\n")).unwrap_or_default();
+    for row in rows {
+        out.push_str(row.as_ref());
         out.push('\n');
     }
-    let tmp = path.with_extension("csv.widen");
-    std::fs::write(&tmp, out)?;
+    out
+}
+
+/// Replaces `path` with `text` atomically (a temporary file beside it renamed over it).
+fn replace_file(path: &Path, text: &str) -> std::io::Result<()> {
+    let tmp = path.with_extension("csv.rewrite");
+    std::fs::write(&tmp, text)?;
     std::fs::rename(&tmp, path)
 }
 
@@ -95,7 +104,8 @@ fn widen(path: &Path, old_width: usize, columns: &[&str]) -> std::io::Result<()>
 /// Without this the file held two rows per such iteration and every later row's env_steps and
 /// wall_seconds counted the lost ones too. A torn row (a learner killed while writing it: another
 /// number of fields) goes as well. The dropped rows are appended to `<stem>.rolled_back.csv`
-/// beside it, so nothing is lost; the rewrite is atomic. Returns how many rows went.
+/// beside it, so nothing is lost, and a warning says so; the rewrite is atomic. Returns how many
+/// rows went.
 pub fn roll_back(path: &Path, last_kept: u64) -> Result<usize, MetricsCsvError> {
     let io = |source| MetricsCsvError::Io { path: path.to_path_buf(), source };
     let text = match std::fs::read_to_string(path) {
@@ -115,11 +125,7 @@ pub fn roll_back(path: &Path, last_kept: u64) -> Result<usize, MetricsCsvError> 
         return Ok(0);
     }
     let aside = path.with_extension("rolled_back.csv");
-    let mut aside_text = if aside.exists() { String::new() } else { format!("{header}\n") };
-    for line in &dropped {
-        aside_text.push_str(line);
-        aside_text.push('\n');
-    }
+    let aside_text = table_text((!aside.exists()).then_some(header), &dropped);
     let aside_io = |source| MetricsCsvError::Io { path: aside.clone(), source };
     OpenOptions::new()
         .create(true)
@@ -127,14 +133,14 @@ pub fn roll_back(path: &Path, last_kept: u64) -> Result<usize, MetricsCsvError> 
         .open(&aside)
         .and_then(|mut f| f.write_all(aside_text.as_bytes()))
         .map_err(aside_io)?;
-    let mut out = format!("{header}\n");
-    for line in kept {
-        out.push_str(line);
-        out.push('\n');
-    }
-    let tmp = path.with_extension("csv.rollback");
-    std::fs::write(&tmp, out).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)?;
+    replace_file(path, &table_text(Some(header), kept)).map_err(io)?;
+    tracing::warn!(
+        file = %path.display(),
+        rows = dropped.len(),
+        last_kept,
+        aside = %aside.display(),
+        "rolled back to the checkpoint a run resumes from; the dropped rows are kept aside"
+    );
     Ok(dropped.len())
 }
 

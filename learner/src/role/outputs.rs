@@ -63,14 +63,7 @@ impl RunOutputs {
     /// describe updates the resumed run does again), then its last row gives the offsets.
     pub fn resume_offsets(run_dir: &Path, iteration: u64) -> anyhow::Result<(u64, f64)> {
         let path = run_dir.join("metrics.csv");
-        let dropped = roll_back(&path, iteration)?;
-        if dropped > 0 {
-            tracing::warn!(
-                rows = dropped,
-                iteration,
-                "metrics.csv rolled back to the checkpoint; the dropped rows are in metrics.rolled_back.csv"
-            );
-        }
+        roll_back(&path, iteration)?;
         let Ok((cols, rows)) = read_metrics_csv(&path) else { return Ok((0, 0.0)) };
         let col = |name: &str| cols.iter().position(|c| c == name);
         match (rows.last(), col("env_steps"), col("wall_seconds")) {
