@@ -13,7 +13,7 @@ use anyhow::Context;
 use promptpick_actors::actor::distill_collect::{ActingStudent, DistillHeader, collect_distill_chunk};
 use promptpick_actors::actor::policy::ActingPolicy;
 use promptpick_actors::camera::CameraConfig;
-use promptpick_actors::sim::Shard;
+use promptpick_actors::sim::{Shard, SimConfig};
 use promptpick_actors::student_view::StudentViews;
 use promptpick_common::models::{ActorCritic, MemoryKind, RecurrentState, StudentConfig, StudentPolicy};
 use promptpick_learner::distill::{Dagger, DaggerConfig, Episode, EpisodeDataset, sample_windows};
@@ -29,6 +29,10 @@ use crate::eval_student::with_loopback_segmenter;
 #[derive(Clone, Debug)]
 pub struct ContextStudySpec {
     pub teacher: PathBuf,
+    /// The simulation settings the teacher was trained under (its run config's; the CLI refuses
+    /// a teacher without one unless told to use the built-in defaults): its actions move the arm
+    /// at the speed it learned them at.
+    pub teacher_sim: SimConfig,
     pub memory: MemoryKind,
     pub contexts: Vec<i64>,
     pub envs: usize,
@@ -58,12 +62,7 @@ fn collect(spec: &ContextStudySpec, student: &StudentConfig) -> anyhow::Result<V
     let service = ServiceConfig { run: run.into(), ..ServiceConfig::default() };
     let chunk = with_loopback_segmenter(service, |mut segment| {
         let objects = Arc::new(promptpick_actors::objects::load_builtin());
-        // The teacher acts under the settings it was trained with (action scaling above all).
-        let (sim, source) = crate::eval::trained_sim_config(&spec.teacher, None)?;
-        if source.is_none() {
-            tracing::warn!(teacher = %spec.teacher.display(), "no run config beside the teacher: built-in sim settings");
-        }
-        let mut shard = Shard::new(&sim, objects, spec.envs, spec.seed)?;
+        let mut shard = Shard::new(&spec.teacher_sim, objects, spec.envs, spec.seed)?;
         let camera = CameraConfig { cloud_points: spec.points as usize, ..CameraConfig::default() };
         // Frames carry the true instance ids: the synthetic backend derives its imperfect masks from
         // them (as in training, `student.send_ground_truth`); without them every mask came back empty.

@@ -85,20 +85,6 @@ pub fn trained_run_config(
     }
 }
 
-/// The simulation settings `policy` was trained under: those of `trained_run_config`, else the
-/// built-in defaults. Action scaling (`sim.arm_speed`, `sim.ema_alpha`) differs between runs, and a
-/// policy run under another one moves its arm at the wrong speed. Returns the config file used, if
-/// any.
-pub fn trained_sim_config(
-    policy: &Path,
-    explicit: Option<&Path>,
-) -> anyhow::Result<(promptpick_actors::sim::SimConfig, Option<std::path::PathBuf>)> {
-    Ok(match trained_run_config(policy, explicit)? {
-        Some((run, path)) => (run.sim, Some(path)),
-        None => (promptpick_actors::sim::SimConfig::default(), None),
-    })
-}
-
 /// Loads a teacher or student from a weights file (`policy.safetensors`, `student.safetensors`) or
 /// a learner checkpoint of either stage; the error names why each reading failed.
 pub fn load_policy(path: &Path) -> anyhow::Result<LoadedPolicy> {

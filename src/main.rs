@@ -6,9 +6,9 @@ use cli::{Cli, Command};
 
 fn main() -> std::process::ExitCode {
     // Dropped when `main` returns, before the statics' finalisers run: it shuts Zenoh's runtimes
-    // (their rx/tx threads) down. Without it a transport a thread is still dropping at exit (one
-    // to a child the supervisor has just killed) touches the shared-memory statics after their
-    // finaliser and aborts the process — a finished run seen as a failed exit status.
+    // (their rx/tx threads) down. A thread still tearing a transport down at that moment aborts
+    // the process either way (a finished run seen as a failed exit status), so roles close their
+    // sessions before any peer they link to goes away (see `cluster::train`'s shutdown order).
     let _zenoh_runtimes = zenoh_runtime::ZRuntimePoolGuard;
     let cli = Cli::parse();
     tracing_subscriber::fmt()

@@ -25,6 +25,13 @@ pub enum Stage {
 pub struct StudentStageConfig {
     /// The frozen teacher's policy file (`policy.safetensors` of a teacher run).
     pub teacher: Option<PathBuf>,
+    /// The teacher's run config, whose simulation settings (action scaling, rates, hand, solver,
+    /// rewards) the student run takes; unset: the `config.toml` beside the teacher's file or one
+    /// folder up.
+    pub teacher_config: Option<PathBuf>,
+    /// Let a teacher with no run config act under this run's own `[sim]` settings. Off, such a
+    /// teacher is refused: under other action scaling its actions move the arm at the wrong speed.
+    pub own_sim_settings: bool,
     pub net: StudentConfig,
     pub dagger: DaggerConfig,
     /// New env steps (all actors) between two DAgger updates.
@@ -45,6 +52,8 @@ impl Default for StudentStageConfig {
     fn default() -> Self {
         Self {
             teacher: None,
+            teacher_config: None,
+            own_sim_settings: false,
             net: StudentConfig::default(),
             dagger: DaggerConfig::default(),
             steps_per_update: 2048,

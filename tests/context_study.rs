@@ -13,6 +13,7 @@ fn a_tiny_study_scores_every_context_on_held_out_windows() -> Result<(), Box<dyn
     let out = dir.path().join("study");
     let spec = ContextStudySpec {
         teacher,
+        teacher_sim: promptpick_actors::sim::SimConfig::default(),
         memory: MemoryKind::Transformer,
         contexts: vec![1, 4],
         envs: 3,

@@ -29,6 +29,8 @@ fn a_killed_student_learner_is_resumed_from_its_checkpoint_and_the_run_finishes(
     let run_s = run.to_str().unwrap();
     let sets = [
         format!("student.teacher={}", teacher.display()),
+        // The random teacher has no run of its own: it acts under this run's settings.
+        "student.own_sim_settings=true".to_string(),
         "student.max_updates=8".to_string(),
         "checkpoint.every=2".to_string(),
     ];

@@ -18,8 +18,36 @@ fn smoke_student_preset_runs_dagger_with_the_segmenter_in_the_loop() {
     net.save_file(&teacher).unwrap();
     let run = dir.path().join("run");
     let set_teacher = format!("student.teacher={}", teacher.display());
-    let mut train =
-        spawn_train(&run, &["--preset", "smoke-student", "--run-dir", run.to_str().unwrap(), "--set", &set_teacher]);
+    // A teacher with no run config beside it is refused (its action scaling is unknown) before any
+    // process starts or any run folder is made, naming both ways out.
+    let refused = std::process::Command::new(exe())
+        .args(["train", "--preset", "smoke-student", "--run-dir", run.to_str().unwrap(), "--set", &set_teacher])
+        .arg("--no-progress")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "a teacher without settings was accepted:\n{stderr}");
+    assert!(
+        stderr.contains("no run config beside the teacher")
+            && stderr.contains("student.teacher_config")
+            && stderr.contains("student.own_sim_settings"),
+        "{stderr}"
+    );
+    assert!(!run.exists(), "a refused run left {}", run.display());
+
+    let mut train = spawn_train(
+        &run,
+        &[
+            "--preset",
+            "smoke-student",
+            "--run-dir",
+            run.to_str().unwrap(),
+            "--set",
+            &set_teacher,
+            "--set",
+            "student.own_sim_settings=true",
+        ],
+    );
     let status = wait_with_deadline(&mut train, Duration::from_secs(180), "student smoke training");
     assert!(status.success(), "train failed:\n{}", read(&run.join("train.log")));
 

@@ -17,9 +17,12 @@ pub enum StudyCmd {
     /// Train one student per context length on one teacher-collected data set and score each on
     /// the same held-out windows; writes context_study.{csv,md,png} into --out.
     Context {
-        /// The frozen teacher's policy file.
+        /// The frozen teacher's policy file; its run config (beside it, or --run-config) gives the
+        /// simulation settings it acts under.
         #[arg(long)]
         teacher: PathBuf,
+        #[command(flatten)]
+        settings: TrainedSettingsArgs,
         #[arg(long, default_value = "transformer", value_parser = parse_memory)]
         memory: MemoryKind,
         /// Context lengths, comma-separated.
@@ -69,9 +72,33 @@ pub enum StudyCmd {
 
 pub fn study_cmd(cmd: StudyCmd) -> anyhow::Result<()> {
     match cmd {
-        StudyCmd::Context { teacher, memory, contexts, envs, steps, held_out, updates, points, seed, out } => {
-            let spec =
-                ContextStudySpec { teacher, memory, contexts, envs, steps, held_out, updates, points, seed, out };
+        StudyCmd::Context {
+            teacher,
+            settings,
+            memory,
+            contexts,
+            envs,
+            steps,
+            held_out,
+            updates,
+            points,
+            seed,
+            out,
+        } => {
+            let teacher_sim = trained_settings(&teacher, &settings)?.sim;
+            let spec = ContextStudySpec {
+                teacher,
+                teacher_sim,
+                memory,
+                contexts,
+                envs,
+                steps,
+                held_out,
+                updates,
+                points,
+                seed,
+                out,
+            };
             let rows = run_context_study(&spec)?;
             for r in &rows {
                 println!(

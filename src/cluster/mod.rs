@@ -65,11 +65,11 @@ pub fn prepare_run(args: &TrainArgs) -> anyhow::Result<(PathBuf, RunConfig, bool
     RunId::new(config.run_id.clone()).context("run_id")?;
     // The segmentation service answers on the run's keys.
     config.segmenter.run = config.run_id.clone();
-    let dir = args.run_dir.clone().unwrap_or_else(|| PathBuf::from("runs").join(&config.run_id));
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     if config.stage == Stage::Student {
         inherit_teacher_dynamics(&mut config)?;
     }
+    let dir = args.run_dir.clone().unwrap_or_else(|| PathBuf::from("runs").join(&config.run_id));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     if config.demos.episodes_per_object > 0 && config.ppo.demos.file.is_none() {
         config.ppo.demos.file = Some(record_demos(&config, &dir)?);
     }
@@ -83,19 +83,32 @@ fn forward_sigterm(pid: Option<u32>) {
     match std::process::Command::new("kill").args(["-TERM", &pid.to_string()]).status() {
         Ok(s) if s.success() => {}
         Ok(s) => tracing::debug!(pid, status = %s, "kill -TERM: child already gone"),
-        Err(e) => tracing::warn!(pid, error = %e, "could not signal the learner; waiting for it anyway"),
+        Err(e) => tracing::warn!(pid, error = %e, "could not signal a child; waiting for it anyway"),
     }
 }
 
-/// A student acts in the teacher's world: when the teacher's run config sits beside its policy,
-/// the student run takes its action scaling, rates, hand, solver and rewards (the scene, object
-/// count and split stay the student's own).
+/// A student acts in the teacher's world: the student run takes the teacher run's action scaling,
+/// rates, hand, solver and rewards (the scene, object count and split stay the student's own), from
+/// `student.teacher_config` or the config beside the teacher. A teacher with neither is refused
+/// unless `student.own_sim_settings` says this run's `[sim]` is the teacher's.
 fn inherit_teacher_dynamics(config: &mut RunConfig) -> anyhow::Result<()> {
     let Some(teacher) = config.student.teacher.clone() else { return Ok(()) };
-    let (sim, Some(source)) = crate::eval::trained_sim_config(&teacher, None)? else {
-        tracing::warn!(teacher = %teacher.display(), "no run config beside the teacher: the student keeps its own sim settings");
+    let explicit = config.student.teacher_config.clone();
+    let found = crate::eval::trained_run_config(&teacher, explicit.as_deref()).with_context(|| {
+        format!("reading the teacher's run config (student.teacher_config) for {}", teacher.display())
+    })?;
+    let Some((teacher_run, source)) = found else {
+        anyhow::ensure!(
+            config.student.own_sim_settings,
+            "no run config beside the teacher {} (looked for config.toml in its folder and the one above): the \
+             settings it was trained with (sim.arm_speed, sim.ema_alpha, …) decide how its actions move the arm; \
+             set student.teacher_config=FILE, or student.own_sim_settings=true to let it act under this run's [sim]",
+            teacher.display()
+        );
+        tracing::warn!(teacher = %teacher.display(), "no run config beside the teacher: it acts under this run's sim settings (student.own_sim_settings)");
         return Ok(());
     };
+    let sim = teacher_run.sim;
     let own = &config.sim;
     let kept = promptpick_actors::sim::SimConfig {
         scene: own.scene,
@@ -280,15 +293,21 @@ pub async fn train(args: TrainArgs, mut shutdown: watch::Receiver<bool>) -> anyh
             let _ = child.wait().await;
         }
     }
-    if let Some(child) = segmenter.as_mut() {
-        let _ = child.start_kill();
-        let _ = child.wait().await;
-    }
-    // Close the router explicitly: a session still open when the process exits races Zenoh's
-    // shared-memory teardown (a panic in its static finaliser, seen as a failed exit status).
+    // Close the router before the segmenter goes: a child killed while the router still holds a
+    // link to it leaves Zenoh's rx thread tearing that transport down as this process exits.
     drop(status);
     if let Err(e) = router.close().await {
         tracing::warn!(error = %e, "closing the embedded router");
+    }
+    // Asked, not killed: the segmenter then closes its session and removes its shared-memory
+    // segments itself.
+    if let Some(child) = segmenter.as_mut() {
+        forward_sigterm(child.id());
+        if tokio::time::timeout(Duration::from_secs(10), child.wait()).await.is_err() {
+            tracing::warn!("the segmenter ignored SIGTERM for 10 s: killing it");
+            let _ = child.start_kill();
+            let _ = child.wait().await;
+        }
     }
     anyhow::ensure!(
         learner_status.success(),
