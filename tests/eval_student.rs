@@ -96,7 +96,10 @@ fn student_acts_alike_in_collection_and_in_eval() -> Res {
     let LoadedPolicy::Student(net) = load_policy(std::path::Path::new(&student))? else {
         return Err("STUDENT is not a student".into());
     };
-    let (sim, _) = promptpick::eval::trained_sim_config(std::path::Path::new(&teacher), None)?;
+    let Some((teacher_run, _)) = promptpick::eval::trained_run_config(std::path::Path::new(&teacher), None)? else {
+        return Err("TEACHER has no config.toml beside it (or one folder up)".into());
+    };
+    let sim = teacher_run.sim;
     let objects = Arc::new(promptpick_actors::objects::load_builtin());
     let (envs, steps, seed) = (16usize, 300usize, 1u64);
     let camera = CameraConfig { cloud_points: net.config.num_points as usize, ..CameraConfig::default() };
