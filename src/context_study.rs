@@ -29,10 +29,6 @@ use crate::eval_student::with_loopback_segmenter;
 #[derive(Clone, Debug)]
 pub struct ContextStudySpec {
     pub teacher: PathBuf,
-    /// The simulation settings the teacher was trained under (its run config's; the CLI refuses
-    /// a teacher without one unless told to use the built-in defaults): its actions move the arm
-    /// at the speed it learned them at.
-    pub teacher_sim: SimConfig,
     pub memory: MemoryKind,
     pub contexts: Vec<i64>,
     pub envs: usize,
@@ -56,13 +52,14 @@ pub struct ContextRow {
     pub seconds: f64,
 }
 
-/// Collects `spec.steps` steps per env with the teacher acting and returns the finished episodes.
-fn collect(spec: &ContextStudySpec, student: &StudentConfig) -> anyhow::Result<Vec<Episode>> {
+/// Collects `spec.steps` steps per env with the teacher acting in `teacher_sim` and returns the
+/// finished episodes.
+fn collect(spec: &ContextStudySpec, teacher_sim: &SimConfig, student: &StudentConfig) -> anyhow::Result<Vec<Episode>> {
     let run = "context-study";
     let service = ServiceConfig { run: run.into(), ..ServiceConfig::default() };
     let chunk = with_loopback_segmenter(service, |mut segment| {
         let objects = Arc::new(promptpick_actors::objects::load_builtin());
-        let mut shard = Shard::new(&spec.teacher_sim, objects, spec.envs, spec.seed)?;
+        let mut shard = Shard::new(teacher_sim, objects, spec.envs, spec.seed)?;
         let camera = CameraConfig { cloud_points: spec.points as usize, ..CameraConfig::default() };
         // Frames carry the true instance ids: the synthetic backend derives its imperfect masks from
         // them (as in training, `student.send_ground_truth`); without them every mask came back empty.
@@ -92,14 +89,16 @@ fn dataset(episodes: Vec<Episode>) -> EpisodeDataset {
     d
 }
 
-/// Runs the whole study and writes its table, CSV and plot into `spec.out`.
-pub fn run_context_study(spec: &ContextStudySpec) -> anyhow::Result<Vec<ContextRow>> {
+/// Runs the whole study and writes its table, CSV and plot into `spec.out`. `teacher_sim` is the
+/// simulation the teacher was trained under (its run config's; the CLI refuses a teacher without
+/// one unless told to use the built-in defaults): its actions move the arm at the speed it learned.
+pub fn run_context_study(spec: &ContextStudySpec, teacher_sim: &SimConfig) -> anyhow::Result<Vec<ContextRow>> {
     anyhow::ensure!(!spec.contexts.is_empty(), "--contexts names no context length");
     anyhow::ensure!(spec.contexts.iter().all(|&h| h >= 1), "context lengths must be at least 1: {:?}", spec.contexts);
     anyhow::ensure!((0.05..=0.5).contains(&spec.held_out), "--held-out must lie in [0.05, 0.5]");
     let base = StudentConfig { num_points: spec.points, ..StudentConfig::with_memory(spec.memory) };
     let started = Instant::now();
-    let episodes = collect(spec, &base)?;
+    let episodes = collect(spec, teacher_sim, &base)?;
     let collect_s = started.elapsed().as_secs_f64();
     // Contexts longer than the episodes cannot matter (attention stays inside an episode).
     let lengths: Vec<usize> = episodes.iter().map(|e| e.len()).collect();

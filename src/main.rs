@@ -7,8 +7,8 @@ use cli::{Cli, Command};
 fn main() -> std::process::ExitCode {
     // Dropped when `main` returns, before the statics' finalisers run: it shuts Zenoh's runtimes
     // (their rx/tx threads) down. A thread still tearing a transport down at that moment aborts
-    // the process either way (a finished run seen as a failed exit status), so roles close their
-    // sessions before any peer they link to goes away (see `cluster::train`'s shutdown order).
+    // the process either way (a finished run seen as a failed exit status), so `train` closes its
+    // embedded router before it stops any child still linked to it (`cluster::train`).
     let _zenoh_runtimes = zenoh_runtime::ZRuntimePoolGuard;
     let cli = Cli::parse();
     tracing_subscriber::fmt()

@@ -2,6 +2,7 @@
 //! segmentation service (synthetic backend, real Zenoh loopback) in the loop, one student per
 //! context length trains on the same episodes, and the table, CSV and plot name every context.
 use promptpick::context_study::{ContextStudySpec, run_context_study};
+use promptpick_actors::sim::SimConfig;
 use promptpick_common::models::{ActorCritic, MemoryKind, ModelConfig};
 
 #[test]
@@ -13,7 +14,6 @@ fn a_tiny_study_scores_every_context_on_held_out_windows() -> Result<(), Box<dyn
     let out = dir.path().join("study");
     let spec = ContextStudySpec {
         teacher,
-        teacher_sim: promptpick_actors::sim::SimConfig::default(),
         memory: MemoryKind::Transformer,
         contexts: vec![1, 4],
         envs: 3,
@@ -24,7 +24,7 @@ fn a_tiny_study_scores_every_context_on_held_out_windows() -> Result<(), Box<dyn
         seed: 2,
         out: out.clone(),
     };
-    let rows = run_context_study(&spec)?;
+    let rows = run_context_study(&spec, &SimConfig::default())?;
     assert_eq!(rows.iter().map(|r| r.context).collect::<Vec<_>>(), vec![1, 4]);
     for r in &rows {
         assert!(r.train_loss.is_finite() && r.train_loss > 0.0, "training loss {}", r.train_loss);
@@ -36,7 +36,7 @@ fn a_tiny_study_scores_every_context_on_held_out_windows() -> Result<(), Box<dyn
     assert!(std::fs::metadata(out.join("context_study.png"))?.len() > 1000);
     // Bad input is refused with the flag named.
     let bad = ContextStudySpec { contexts: vec![0], ..spec };
-    let err = run_context_study(&bad).err().map(|e| e.to_string()).unwrap_or_default();
+    let err = run_context_study(&bad, &SimConfig::default()).err().map(|e| e.to_string()).unwrap_or_default();
     assert!(err.contains("at least 1"), "{err}");
     Ok(())
 }

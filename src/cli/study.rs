@@ -86,20 +86,9 @@ pub fn study_cmd(cmd: StudyCmd) -> anyhow::Result<()> {
             out,
         } => {
             let teacher_sim = trained_settings(&teacher, &settings)?.sim;
-            let spec = ContextStudySpec {
-                teacher,
-                teacher_sim,
-                memory,
-                contexts,
-                envs,
-                steps,
-                held_out,
-                updates,
-                points,
-                seed,
-                out,
-            };
-            let rows = run_context_study(&spec)?;
+            let spec =
+                ContextStudySpec { teacher, memory, contexts, envs, steps, held_out, updates, points, seed, out };
+            let rows = run_context_study(&spec, &teacher_sim)?;
             for r in &rows {
                 println!(
                     "context {:>3}: training loss {:.4}, held-out loss {:.4} ({:.0} s)",

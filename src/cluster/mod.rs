@@ -286,18 +286,22 @@ pub async fn train(args: TrainArgs, mut shutdown: watch::Receiver<bool>) -> anyh
     if let Some(bar) = &bar {
         bar.finish();
     }
-    // The learner told the actors to stop; give them a moment, then make sure.
+    // The learner told the actors to stop; give them a moment.
+    let mut stragglers = Vec::new();
     for child in actor_children.iter_mut().flatten() {
         if tokio::time::timeout(Duration::from_secs(10), child.wait()).await.is_err() {
-            let _ = child.start_kill();
-            let _ = child.wait().await;
+            stragglers.push(child);
         }
     }
-    // Close the router before the segmenter goes: a child killed while the router still holds a
+    // Close the router before any child is stopped: one killed while the router still holds a
     // link to it leaves Zenoh's rx thread tearing that transport down as this process exits.
     drop(status);
     if let Err(e) = router.close().await {
         tracing::warn!(error = %e, "closing the embedded router");
+    }
+    for child in stragglers {
+        let _ = child.start_kill();
+        let _ = child.wait().await;
     }
     // Asked, not killed: the segmenter then closes its session and removes its shared-memory
     // segments itself.
