@@ -38,6 +38,7 @@ pub fn actor_config(
         torch_threads: run.cluster.actor_torch_threads,
         heartbeat_seconds: 2.0,
         head_start: run.head_start,
+        object_curriculum: run.object_curriculum,
     }
 }
 

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::overrides::apply_override;
 use crate::student_stage::{Stage, StudentStageConfig};
 use promptpick_actors::actor::head_start::HeadStartConfig;
+use promptpick_actors::actor::object_curriculum::ObjectCurriculumConfig;
 use promptpick_actors::camera::CameraConfig;
 
 /// Presets shipped with the binary, so `--preset NAME` works from any directory.
@@ -78,6 +79,10 @@ pub struct RunConfig {
     /// default). Evaluation always starts from the reset.
     #[serde(default)]
     pub head_start: HeadStartConfig,
+    /// Training targets drawn by each actor's running lifted rate per object (off by default).
+    /// Evaluation always draws uniformly.
+    #[serde(default)]
+    pub object_curriculum: ObjectCurriculumConfig,
 }
 
 /// `[demos]`: a fresh `promptpick train` run records the scripted grasp's lifted episodes on the
@@ -186,6 +191,7 @@ impl Default for RunConfig {
             camera: CameraConfig::default(),
             demos: DemoRecordingConfig::default(),
             head_start: HeadStartConfig::default(),
+            object_curriculum: ObjectCurriculumConfig::default(),
         }
     }
 }
@@ -304,6 +310,11 @@ impl RunConfig {
             self.head_start.probability == 0.0 || self.stage == Stage::Teacher,
             "head_start is for teacher training (stage = \"teacher\"); the student stage starts every episode at the reset"
         );
+        self.object_curriculum.validate().map_err(|e| anyhow::anyhow!("object_curriculum: {e}"))?;
+        anyhow::ensure!(
+            !self.object_curriculum.enabled || self.stage == Stage::Teacher,
+            "object_curriculum is for teacher training (stage = \"teacher\"); the student stage draws its targets uniformly"
+        );
         if self.stage == Stage::Student {
             self.student.validate(self.camera.cloud_points)?;
             let per_version = self.student.chunks_per_version as usize * c.envs_per_actor * c.rollout_steps;
@@ -403,6 +414,21 @@ mod tests {
             ["head_start.probability=0.5".to_string(), format!("student.teacher={}", teacher.path().display())];
         let err = RunConfig::resolve("smoke-student", &student).unwrap_err();
         assert!(format!("{err:#}").contains("teacher training"), "{err:#}");
+    }
+
+    #[test]
+    fn the_object_curriculum_is_validated_and_kept_to_the_teacher_stage() {
+        let c = RunConfig::resolve("tabletop-1", &["object_curriculum.enabled=true".into()]).unwrap();
+        assert!(c.object_curriculum.enabled);
+        let err = RunConfig::resolve("tabletop-1", &["object_curriculum.floor=-1".into()]).unwrap_err();
+        assert!(format!("{err:#}").contains("object_curriculum: floor"), "{err:#}");
+        let err = RunConfig::resolve("tabletop-1", &["object_curriculum.rate_step=0".into()]).unwrap_err();
+        assert!(format!("{err:#}").contains("object_curriculum: rate_step"), "{err:#}");
+        let teacher = tempfile::NamedTempFile::new().unwrap();
+        let student =
+            ["object_curriculum.enabled=true".to_string(), format!("student.teacher={}", teacher.path().display())];
+        let err = RunConfig::resolve("smoke-student", &student).unwrap_err();
+        assert!(format!("{err:#}").contains("object_curriculum is for teacher training"), "{err:#}");
     }
 
     #[test]

@@ -11,11 +11,13 @@ use tch::Tensor;
 
 use super::exploration_noise::ExplorationNoise;
 use super::head_start::HeadStartSampler;
+use super::object_curriculum::ObjectCurriculum;
 use super::policy::ActingPolicy;
 use crate::sim::{ACTION_DIM, EpisodeEnd, EpisodeSummary, Shard, StepOutput, TEACHER_OBS_DIM};
 
 /// Reusable buffers of one chunk, so the hot loop does not allocate per step, the exploration
-/// noise, whose episodes run on across chunks, and the head starts given to reset envs.
+/// noise, whose episodes run on across chunks, the head starts given to reset envs and the object
+/// curriculum that picks their targets.
 pub struct ChunkBuffers {
     obs: Vec<f32>,
     actions: Vec<f32>,
@@ -30,10 +32,11 @@ pub struct ChunkBuffers {
     out: StepOutput,
     noise: ExplorationNoise,
     head_start: HeadStartSampler,
+    curriculum: Option<ObjectCurriculum>,
 }
 
 impl ChunkBuffers {
-    pub fn new(steps: usize, envs: usize, head_start: HeadStartSampler) -> Self {
+    pub fn new(steps: usize, envs: usize, head_start: HeadStartSampler, curriculum: Option<ObjectCurriculum>) -> Self {
         let (d, a) = (TEACHER_OBS_DIM, ACTION_DIM);
         Self {
             obs: vec![0.0; steps * envs * d],
@@ -49,7 +52,13 @@ impl ChunkBuffers {
             out: StepOutput::default(),
             noise: ExplorationNoise::new(envs, a),
             head_start,
+            curriculum,
         }
+    }
+
+    /// The object curriculum, when `[object_curriculum]` is enabled.
+    pub fn object_curriculum(&self) -> Option<&ObjectCurriculum> {
+        self.curriculum.as_ref()
     }
 
     /// The adaptive head starts' frontier, when head-start lengths are adaptive.
@@ -110,6 +119,13 @@ pub fn collect_chunk(
         for f in &buf.out.finished {
             buf.head_start.episode_ended(f);
             buf.head_start.after_reset(shard, f.env);
+        }
+        // The envs reset inside this step drew with the previous weights; the next resets use these.
+        if let Some(c) = buf.curriculum.as_mut().filter(|_| !buf.out.finished.is_empty()) {
+            for f in &buf.out.finished {
+                c.episode_ended(f);
+            }
+            shard.set_target_weights(Some(c.weights())).context("object curriculum weights")?;
         }
         episodes.extend(buf.out.finished.iter().map(episode_to_wire));
     }

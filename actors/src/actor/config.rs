@@ -36,4 +36,7 @@ pub struct ActorConfig {
     /// Scripted head starts for a share of the episodes (training's start-state curriculum).
     #[serde(default)]
     pub head_start: super::head_start::HeadStartConfig,
+    /// Targets drawn by this actor's running lifted rate per object (training's object curriculum).
+    #[serde(default)]
+    pub object_curriculum: super::object_curriculum::ObjectCurriculumConfig,
 }

@@ -19,6 +19,7 @@ pub struct ActorMetrics {
     pub sync_wait_seconds: prometheus::Counter,
     pub sim_unstable_resets: IntGauge,
     pub head_start_lifted_rate: prometheus::GaugeVec,
+    pub curriculum_lifted_rate: prometheus::GaugeVec,
 }
 
 impl ActorMetrics {
@@ -77,6 +78,13 @@ impl ActorMetrics {
                 ),
                 &["steps"],
             )?,
+            curriculum_lifted_rate: prometheus::GaugeVec::new(
+                Opts::new(
+                    "promptpick_actor_curriculum_lifted_rate",
+                    "Object curriculum: running lifted rate of this actor's episodes per target object (targets drawn with weight 1 - rate + floor).",
+                ),
+                &["object"],
+            )?,
         };
         registry.register(Box::new(m.env_steps.clone()))?;
         registry.register(Box::new(m.episodes.clone()))?;
@@ -91,6 +99,7 @@ impl ActorMetrics {
         registry.register(Box::new(m.sync_wait_seconds.clone()))?;
         registry.register(Box::new(m.sim_unstable_resets.clone()))?;
         registry.register(Box::new(m.head_start_lifted_rate.clone()))?;
+        registry.register(Box::new(m.curriculum_lifted_rate.clone()))?;
         Ok(m)
     }
 
@@ -100,6 +109,14 @@ impl ActorMetrics {
         for (b, rate) in frontier.lifted_rates().iter().enumerate() {
             let (lo, hi) = frontier.lengths(b);
             self.head_start_lifted_rate.with_label_values(&[format!("{lo}-{hi}").as_str()]).set(*rate);
+        }
+    }
+
+    /// The object curriculum's running lifted rate per object.
+    pub fn record_object_curriculum(&self, curriculum: Option<&super::object_curriculum::ObjectCurriculum>) {
+        let Some(curriculum) = curriculum else { return };
+        for (object, rate) in curriculum.lifted_rates() {
+            self.curriculum_lifted_rate.with_label_values(&[object]).set(rate);
         }
     }
 

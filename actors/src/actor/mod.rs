@@ -8,6 +8,7 @@ mod exploration_noise;
 pub mod head_start;
 pub mod head_start_frontier;
 mod metrics;
+pub mod object_curriculum;
 pub mod policy;
 mod run;
 

@@ -18,6 +18,7 @@ use super::collect::{ChunkBuffers, ChunkHeader, collect_chunk};
 use super::config::ActorConfig;
 use super::head_start::HeadStartSampler;
 use super::metrics::ActorMetrics;
+use super::object_curriculum::ObjectCurriculum;
 use super::policy::ActingPolicy;
 use crate::objects;
 use crate::sim::{ACTION_DIM, Shard, TEACHER_OBS_DIM};
@@ -97,10 +98,10 @@ pub async fn run(config: ActorConfig, mut shutdown: watch::Receiver<bool>) -> an
     tracing::info!(version = first.version, "acting with the learner's weights");
 
     let heartbeat = spawn_heartbeats(&config, session.clone(), &run_id, &actor_id, wire.clone(), metrics.clone())?;
-    let mut state = Some((
-        shard,
-        ChunkBuffers::new(config.rollout_steps, config.num_envs, HeadStartSampler::new(config.head_start, config.seed)),
-    ));
+    let curriculum =
+        config.object_curriculum.enabled.then(|| ObjectCurriculum::new(config.object_curriculum, shard.pool_names()));
+    let head_start = HeadStartSampler::new(config.head_start, config.seed);
+    let mut state = Some((shard, ChunkBuffers::new(config.rollout_steps, config.num_envs, head_start, curriculum)));
     let rollout_key = keys::rollouts(&run_id, &actor_id);
     let mut chunk_seq = 0u64;
     let result: anyhow::Result<()> = async {
@@ -134,6 +135,7 @@ pub async fn run(config: ActorConfig, mut shutdown: watch::Receiver<bool>) -> an
             let chunk = chunk?;
             metrics.sim_unstable_resets.set(shard_back.nan_resets() as i64);
             metrics.record_head_start_frontier(buf_back.head_start_frontier());
+            metrics.record_object_curriculum(buf_back.object_curriculum());
             state = Some((shard_back, buf_back));
             let env_steps = (chunk.num_steps * chunk.num_envs) as u64;
             metrics.env_steps.inc_by(env_steps);

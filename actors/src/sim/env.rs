@@ -70,6 +70,16 @@ pub struct SpawnPlan<'a> {
     pub pool: &'a [usize],
     /// Forced first object (becomes the target).
     pub first: Option<usize>,
+    /// Draw weights over `pool` for the first object, which then becomes the target (training's
+    /// object curriculum); `None` draws uniformly. Ignored when `first` is set.
+    pub weights: Option<&'a [f64]>,
+}
+
+impl SpawnPlan<'_> {
+    /// Whether the first spawned object is the target (forced, or drawn by weight).
+    fn first_is_target(&self) -> bool {
+        self.first.is_some() || self.weights.is_some()
+    }
 }
 
 fn new_world(cfg: &SimConfig) -> PhysicsWorld {
@@ -120,7 +130,7 @@ impl Env {
         self.obb_local.clear();
         self.spawn(cfg, plan);
         self.settle(cfg);
-        self.target = self.choose_target(plan.first.is_some());
+        self.target = self.choose_target(plan.first_is_target());
         self.goal = self.sample_goal();
         self.episode = Episode { start_low_z: self.target_low_z(), ..Episode::default() };
         self.episode.prev = Some(self.reward_inputs());
@@ -148,8 +158,9 @@ impl Env {
         let mut placed: Vec<(Vec3, f32)> = Vec::with_capacity(n);
         let mut stack_z = support;
         for k in 0..n {
-            let kind = match (k, plan.first) {
-                (0, Some(f)) => f,
+            let kind = match (k, plan.first, plan.weights) {
+                (0, Some(f), _) => f,
+                (0, None, Some(w)) => plan.pool[weighted_index(&mut self.rng, w)],
                 _ => plan.pool[self.rng.random_range(0..plan.pool.len())],
             };
             let shape = &plan.shapes[kind];
@@ -382,6 +393,21 @@ fn corner_z(rot: &Quat, s: &ObjectShapes) -> (f32, f32) {
         hi = hi.max(z);
     }
     (lo, hi)
+}
+
+/// An index drawn with probability proportional to `weights` (finite, non-negative, positive sum:
+/// `Shard::set_target_weights` checks).
+fn weighted_index(rng: &mut ChaCha8Rng, weights: &[f64]) -> usize {
+    let total: f64 = weights.iter().sum();
+    let mut pick = rng.random_range(0.0..total);
+    for (i, w) in weights.iter().enumerate() {
+        if pick < *w {
+            return i;
+        }
+        pick -= w;
+    }
+    // Rounding can leave `pick` just past the last weight.
+    weights.iter().rposition(|w| *w > 0.0).unwrap_or(0)
 }
 
 /// The value an action component takes effect as: clamped to [-1, 1], non-finite values as 0

@@ -33,6 +33,8 @@ mod kinematic_hand_tests;
 #[cfg(test)]
 mod table_press_tests;
 #[cfg(test)]
+mod target_weights_tests;
+#[cfg(test)]
 mod test_objects;
 #[cfg(test)]
 mod tests;

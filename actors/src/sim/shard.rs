@@ -59,6 +59,8 @@ pub struct Shard {
     shapes: Arc<Vec<ObjectShapes>>,
     pool: Vec<usize>,
     first: Option<usize>,
+    /// Draw weights over `pool` for each reset's target (`set_target_weights`); `None`: uniform.
+    target_weights: Option<Vec<f64>>,
     envs: Vec<Env>,
     nan_resets: u64,
 }
@@ -94,10 +96,10 @@ impl Shard {
         let mut envs = Vec::with_capacity(num_envs);
         for i in 0..num_envs {
             let rng = ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let plan = SpawnPlan { shapes: &shapes, pool: &pool, first };
+            let plan = SpawnPlan { shapes: &shapes, pool: &pool, first, weights: None };
             envs.push(Env::new(config, &plan, rng));
         }
-        Ok(Self { config: config.clone(), shapes, pool, first, envs, nan_resets: 0 })
+        Ok(Self { config: config.clone(), shapes, pool, first, target_weights: None, envs, nan_resets: 0 })
     }
 
     pub fn config(&self) -> &SimConfig {
@@ -160,8 +162,41 @@ impl Shard {
 
     /// Start a new episode in env `i`.
     pub fn reset_env(&mut self, i: usize) {
-        let plan = SpawnPlan { shapes: &self.shapes, pool: &self.pool, first: self.first };
+        let plan = SpawnPlan {
+            shapes: &self.shapes,
+            pool: &self.pool,
+            first: self.first,
+            weights: self.target_weights.as_deref(),
+        };
         self.envs[i].reset(&self.config, &plan);
+    }
+
+    /// Names of the objects a reset draws from (the config's split), in the order of
+    /// `set_target_weights`.
+    pub fn pool_names(&self) -> Vec<String> {
+        self.pool.iter().map(|&k| self.shapes[k].name.clone()).collect()
+    }
+
+    /// From now on each reset draws its target from the pool with these weights (one per
+    /// `pool_names` entry) instead of uniformly; `None` returns to uniform. An object filter
+    /// (`sim.object_filter`) still wins. Weights must be finite, non-negative and not all zero.
+    pub fn set_target_weights(&mut self, weights: Option<Vec<f64>>) -> Result<(), SimError> {
+        if let Some(w) = &weights {
+            if w.len() != self.pool.len() {
+                return Err(SimError::Config(format!(
+                    "{} target weights for a pool of {} objects",
+                    w.len(),
+                    self.pool.len()
+                )));
+            }
+            if w.iter().any(|x| !x.is_finite() || *x < 0.0) || w.iter().sum::<f64>() <= 0.0 {
+                return Err(SimError::Config(format!(
+                    "target weights must be finite, non-negative and not all zero: {w:?}"
+                )));
+            }
+        }
+        self.target_weights = weights;
+        Ok(())
     }
 
     /// Give env `i`, just reset, a scripted head start of at most `max_steps` control steps
