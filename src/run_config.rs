@@ -409,11 +409,15 @@ mod tests {
         assert!(format!("{err:#}").contains("head_start: probability"), "{err:#}");
         let err = RunConfig::resolve("smoke", &["head_start.max_steps=0".into()]).unwrap_err();
         assert!(format!("{err:#}").contains("max_steps"), "{err:#}");
+        let err = student_stage_error("head_start.probability=0.5");
+        assert!(err.contains("head_start is for teacher training"), "{err}");
+    }
+
+    /// The error of the `smoke-student` preset (with a teacher file) resolved with `set`.
+    fn student_stage_error(set: &str) -> String {
         let teacher = tempfile::NamedTempFile::new().unwrap();
-        let student =
-            ["head_start.probability=0.5".to_string(), format!("student.teacher={}", teacher.path().display())];
-        let err = RunConfig::resolve("smoke-student", &student).unwrap_err();
-        assert!(format!("{err:#}").contains("teacher training"), "{err:#}");
+        let sets = [set.to_string(), format!("student.teacher={}", teacher.path().display())];
+        format!("{:#}", RunConfig::resolve("smoke-student", &sets).unwrap_err())
     }
 
     #[test]
@@ -424,11 +428,8 @@ mod tests {
         assert!(format!("{err:#}").contains("object_curriculum: floor"), "{err:#}");
         let err = RunConfig::resolve("tabletop-1", &["object_curriculum.rate_step=0".into()]).unwrap_err();
         assert!(format!("{err:#}").contains("object_curriculum: rate_step"), "{err:#}");
-        let teacher = tempfile::NamedTempFile::new().unwrap();
-        let student =
-            ["object_curriculum.enabled=true".to_string(), format!("student.teacher={}", teacher.path().display())];
-        let err = RunConfig::resolve("smoke-student", &student).unwrap_err();
-        assert!(format!("{err:#}").contains("object_curriculum is for teacher training"), "{err:#}");
+        let err = student_stage_error("object_curriculum.enabled=true");
+        assert!(err.contains("object_curriculum is for teacher training"), "{err}");
     }
 
     #[test]
