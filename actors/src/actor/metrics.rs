@@ -81,7 +81,7 @@ impl ActorMetrics {
             curriculum_lifted_rate: prometheus::GaugeVec::new(
                 Opts::new(
                     "promptpick_actor_curriculum_lifted_rate",
-                    "Object curriculum: running lifted rate of this actor's episodes per target object (targets drawn with weight 1 - rate + floor).",
+                    "Object curriculum: running lifted rate of this actor's episodes per target object (the draw weights follow from it).",
                 ),
                 &["object"],
             )?,

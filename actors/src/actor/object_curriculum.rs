@@ -1,25 +1,49 @@
 //! Which training object a reset env gets as its target (`[object_curriculum]`): each object of
 //! the split keeps a running lifted rate p of this actor's episodes that targeted it, and a reset
-//! draws the target with weight (1 − p) + `floor`. Off by default; evaluation always draws
-//! uniformly.
+//! draws the target with weight p·(1 − p) + `floor` (`frontier`, the default) or (1 − p) + `floor`
+//! (`failures`). Off by default; evaluation always draws uniformly.
 //!
 //! Why: the evaluation is the mean lifted rate over the objects, but uniform sampling spends a
 //! third of the episodes on objects the policy already lifts every time (docs/runs/README.md,
 //! `t1-arm15-s21`: 15 of 48 objects at ≥ 0.95 while cans and boxes it could learn sit at
-//! 0.1–0.3). The floor keeps every mastered object in the mix so it is not forgotten; an object
-//! never seen yet has p = 0, so the draw starts uniform.
+//! 0.1–0.3). `failures` moves those episodes to the objects lifted least — measured slower than
+//! uniform (`t1-curr-s23`): early on it takes episodes from the few objects being learned and gives
+//! them to ones not yet liftable. `frontier` draws most where the policy succeeds about half the
+//! time, as the adaptive head starts do (`head_start_frontier`). The floor keeps every object in
+//! the mix, so a mastered one is not forgotten and one not yet lifted is still tried; every p starts
+//! at 0, so the draw starts uniform.
 
 use serde::{Deserialize, Serialize};
 
 use crate::sim::EpisodeSummary;
+
+/// How an object's running lifted rate p becomes its draw weight (before the floor).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CurriculumWeighting {
+    /// p·(1 − p): most where the policy succeeds about half the time.
+    #[default]
+    Frontier,
+    /// 1 − p: most where the policy fails most.
+    Failures,
+}
+
+impl CurriculumWeighting {
+    fn weight(self, p: f64) -> f64 {
+        match self {
+            Self::Frontier => p * (1.0 - p),
+            Self::Failures => 1.0 - p,
+        }
+    }
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObjectCurriculumConfig {
     /// Draw targets by lifted rate instead of uniformly (teacher stage only).
     pub enabled: bool,
-    /// Weight every object keeps on top of 1 − p: a mastered object is drawn `floor / (1 +
-    /// floor)` as often as one never lifted.
+    pub weighting: CurriculumWeighting,
+    /// Weight every object keeps on top of the weighting's.
     pub floor: f64,
     /// Step of an object's running lifted rate per finished episode that targeted it (1/step ≈
     /// the episodes it remembers).
@@ -28,7 +52,7 @@ pub struct ObjectCurriculumConfig {
 
 impl Default for ObjectCurriculumConfig {
     fn default() -> Self {
-        Self { enabled: false, floor: 0.25, rate_step: 0.05 }
+        Self { enabled: false, weighting: CurriculumWeighting::Frontier, floor: 0.1, rate_step: 0.05 }
     }
 }
 
@@ -68,9 +92,9 @@ impl ObjectCurriculum {
         }
     }
 
-    /// Draw weight per pool object: (1 − p) + floor, all positive.
+    /// Draw weight per pool object: the weighting's plus the floor, all positive.
     pub fn weights(&self) -> Vec<f64> {
-        self.lifted_rate.iter().map(|p| (1.0 - p) + self.config.floor).collect()
+        self.lifted_rate.iter().map(|p| self.config.weighting.weight(*p) + self.config.floor).collect()
     }
 
     /// (object name, running lifted rate), in pool order.
@@ -98,34 +122,53 @@ mod tests {
         }
     }
 
-    fn curriculum() -> ObjectCurriculum {
-        let config = ObjectCurriculumConfig { enabled: true, floor: 0.25, rate_step: 0.5 };
+    fn curriculum(weighting: CurriculumWeighting) -> ObjectCurriculum {
+        let config = ObjectCurriculumConfig { enabled: true, weighting, floor: 0.25, rate_step: 0.5 };
         ObjectCurriculum::new(config, vec!["box".into(), "can".into(), "ball".into()])
     }
 
-    #[test]
-    fn untried_objects_are_drawn_uniformly() {
-        let w = curriculum().weights();
-        assert_eq!(w, vec![1.25, 1.25, 1.25]);
-    }
-
-    #[test]
-    fn lifted_objects_lose_weight_and_failed_ones_keep_it() {
-        let mut c = curriculum();
+    /// Box never lifted (p = 0), can at p = 0.25, ball at p = 0.75.
+    fn after_some_episodes(weighting: CurriculumWeighting) -> ObjectCurriculum {
+        let mut c = curriculum(weighting);
         c.episode_ended(&episode("ball", true));
         c.episode_ended(&episode("ball", true));
         c.episode_ended(&episode("can", true));
         c.episode_ended(&episode("can", false));
         let rates: Vec<f64> = c.lifted_rates().map(|(_, p)| p).collect();
         assert_eq!(rates, vec![0.0, 0.25, 0.75]);
-        let w = c.weights();
+        c
+    }
+
+    #[test]
+    fn untried_objects_are_drawn_uniformly() {
+        assert_eq!(curriculum(CurriculumWeighting::Failures).weights(), vec![1.25, 1.25, 1.25]);
+        assert_eq!(curriculum(CurriculumWeighting::Frontier).weights(), vec![0.25, 0.25, 0.25]);
+    }
+
+    #[test]
+    fn failures_weighting_favours_the_objects_lifted_least() {
+        let w = after_some_episodes(CurriculumWeighting::Failures).weights();
         assert_eq!(w, vec![1.25, 1.0, 0.5]);
-        assert!(w.iter().all(|x| *x >= 0.25), "the floor keeps every object: {w:?}");
+    }
+
+    #[test]
+    fn frontier_weighting_favours_objects_lifted_half_the_time_and_keeps_the_floor() {
+        let w = after_some_episodes(CurriculumWeighting::Frontier).weights();
+        // p(1 − p) is 0 for the box, 0.1875 for both the can (p = ¼) and the ball (p = ¾).
+        assert_eq!(w, vec![0.25, 0.4375, 0.4375]);
+    }
+
+    #[test]
+    fn the_weighting_is_named_in_snake_case_in_config_files() {
+        let c: ObjectCurriculumConfig = toml::from_str("enabled = true\nweighting = \"failures\"").unwrap();
+        assert_eq!(c.weighting, CurriculumWeighting::Failures);
+        assert_eq!(c.floor, ObjectCurriculumConfig::default().floor);
+        assert!(toml::from_str::<ObjectCurriculumConfig>("weighting = \"hardest\"").is_err());
     }
 
     #[test]
     fn episodes_of_objects_outside_the_pool_are_ignored() {
-        let mut c = curriculum();
+        let mut c = curriculum(CurriculumWeighting::Frontier);
         c.episode_ended(&episode("mug", true));
         assert!(c.lifted_rates().all(|(_, p)| p == 0.0));
     }
