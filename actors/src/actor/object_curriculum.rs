@@ -6,9 +6,9 @@
 //! Why: the evaluation is the mean lifted rate over the objects, but uniform sampling spends a
 //! third of the episodes on objects the policy already lifts every time (docs/runs/README.md,
 //! `t1-arm15-s21`: 15 of 48 objects at ≥ 0.95 while cans and boxes it could learn sit at
-//! 0.1–0.3). `failures` moves those episodes to the objects lifted least — measured slower than
-//! uniform (`t1-curr-s23`): early on it takes episodes from the few objects being learned and gives
-//! them to ones not yet liftable. `frontier` draws most where the policy succeeds about half the
+//! 0.1–0.3). `failures` moves those episodes to the objects lifted least — behind uniform draws in
+//! its one run (`t1-curr-s23`, one seed): early on it takes episodes from the few objects being
+//! learned and gives them to ones not yet liftable. `frontier` draws most where the policy succeeds about half the
 //! time, as the adaptive head starts do (`head_start_frontier`). The floor keeps every object in
 //! the mix, so a mastered one is not forgotten and one not yet lifted is still tried; every p starts
 //! at 0, so the draw starts uniform.
