@@ -405,12 +405,16 @@ mod tests {
     fn head_starts_are_validated_and_kept_to_the_teacher_stage() {
         let c = RunConfig::resolve("tabletop-1", &["head_start.probability=0.5".into()]).unwrap();
         assert_eq!(c.head_start.probability, 0.5);
-        let err = RunConfig::resolve("tabletop-1", &["head_start.probability=2.0".into()]).unwrap_err();
-        assert!(format!("{err:#}").contains("head_start: probability"), "{err:#}");
-        let err = RunConfig::resolve("smoke", &["head_start.max_steps=0".into()]).unwrap_err();
-        assert!(format!("{err:#}").contains("max_steps"), "{err:#}");
+        assert_refused("tabletop-1", "head_start.probability=2.0", "head_start: probability");
+        assert_refused("smoke", "head_start.max_steps=0", "max_steps");
         let err = student_stage_error("head_start.probability=0.5");
         assert!(err.contains("head_start is for teacher training"), "{err}");
+    }
+
+    /// `preset` with the override `set` must be refused with a message that contains `expected`.
+    fn assert_refused(preset: &str, set: &str, expected: &str) {
+        let err = format!("{:#}", RunConfig::resolve(preset, &[set.to_string()]).unwrap_err());
+        assert!(err.contains(expected), "{set}: {err}");
     }
 
     /// The error of the `smoke-student` preset (with a teacher file) resolved with `set`.
@@ -424,10 +428,8 @@ mod tests {
     fn the_object_curriculum_is_validated_and_kept_to_the_teacher_stage() {
         let c = RunConfig::resolve("tabletop-1", &["object_curriculum.enabled=true".into()]).unwrap();
         assert!(c.object_curriculum.enabled);
-        let err = RunConfig::resolve("tabletop-1", &["object_curriculum.floor=-1".into()]).unwrap_err();
-        assert!(format!("{err:#}").contains("object_curriculum: floor"), "{err:#}");
-        let err = RunConfig::resolve("tabletop-1", &["object_curriculum.rate_step=0".into()]).unwrap_err();
-        assert!(format!("{err:#}").contains("object_curriculum: rate_step"), "{err:#}");
+        assert_refused("tabletop-1", "object_curriculum.floor=-1", "object_curriculum: floor");
+        assert_refused("tabletop-1", "object_curriculum.rate_step=0", "object_curriculum: rate_step");
         let err = student_stage_error("object_curriculum.enabled=true");
         assert!(err.contains("object_curriculum is for teacher training"), "{err}");
     }

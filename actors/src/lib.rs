@@ -6,3 +6,4 @@ pub mod objects;
 pub mod sim;
 pub mod student_view;
 pub mod view;
+pub mod weighted_draw;

@@ -8,6 +8,8 @@
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
+use crate::weighted_draw::weighted_index;
+
 /// Head-start lengths per bucket.
 pub const BUCKET_STEPS: u32 = 5;
 /// Weight every bucket keeps, so a bucket whose estimate is stale at 0 or 1 is still revisited.
@@ -54,16 +56,7 @@ impl Frontier {
     /// A head-start length: a bucket by weight p·(1 − p) + floor, then a length inside it.
     pub fn draw(&self, rng: &mut ChaCha8Rng) -> u32 {
         let weights: Vec<f64> = self.lifted_rate.iter().map(|p| p * (1.0 - p) + FLOOR).collect();
-        let mut pick = rng.random_range(0.0..weights.iter().sum::<f64>());
-        let mut bucket = weights.len() - 1;
-        for (b, w) in weights.iter().enumerate() {
-            if pick < *w {
-                bucket = b;
-                break;
-            }
-            pick -= w;
-        }
-        let (lo, hi) = self.lengths(bucket);
+        let (lo, hi) = self.lengths(weighted_index(rng, &weights));
         rng.random_range(lo..=hi)
     }
 }

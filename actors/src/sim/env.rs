@@ -14,6 +14,7 @@ use super::rewards::{self, RewardInputs, RewardTerms};
 use super::robot::Robot;
 use super::world::{self, ObjectShapes};
 use super::{ACTION_DIM, EpisodeEnd};
+use crate::weighted_draw::weighted_index;
 
 /// Speed above which a body counts as exploding, m/s.
 const MAX_SPEED: f32 = 30.0;
@@ -393,21 +394,6 @@ fn corner_z(rot: &Quat, s: &ObjectShapes) -> (f32, f32) {
         hi = hi.max(z);
     }
     (lo, hi)
-}
-
-/// An index drawn with probability proportional to `weights` (finite, non-negative, positive sum:
-/// `Shard::set_target_weights` checks).
-fn weighted_index(rng: &mut ChaCha8Rng, weights: &[f64]) -> usize {
-    let total: f64 = weights.iter().sum();
-    let mut pick = rng.random_range(0.0..total);
-    for (i, w) in weights.iter().enumerate() {
-        if pick < *w {
-            return i;
-        }
-        pick -= w;
-    }
-    // Rounding can leave `pick` just past the last weight.
-    weights.iter().rposition(|w| *w > 0.0).unwrap_or(0)
 }
 
 /// The value an action component takes effect as: clamped to [-1, 1], non-finite values as 0
