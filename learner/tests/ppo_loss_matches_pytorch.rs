@@ -119,6 +119,7 @@ fn check_against_pytorch(model: ModelConfig) -> Res {
         returns: d.returns,
         old_mean: d.old_mean,
         old_std: d.old_std,
+        behaviour_weight: None,
         sequence: seq,
     };
 

@@ -206,7 +206,9 @@ pub async fn run(config: DistillActorConfig, shutdown: watch::Receiver<bool>) ->
         let (run, actor, steps, seed) =
             (config.run_id.clone(), config.actor_id.clone(), config.rollout_steps, config.seed);
         let (client, handle) = (client.clone(), handle.clone());
+        let threads = config.torch_threads.max(1);
         let (back, student_back, chunk) = tokio::task::spawn_blocking(move || {
+            tch::set_num_threads(threads); // per thread, as in the teacher actor's collector
             let mut segment = |q| Ok(handle.block_on(client.segment(q))?);
             let header =
                 DistillHeader { run_id: &run, actor_id: &actor, chunk_seq, beta, seed: seed ^ (chunk_seq << 20) };

@@ -124,7 +124,12 @@ pub async fn run(config: ActorConfig, mut shutdown: watch::Receiver<bool>) -> an
             let (mut shard, mut buf) = state.take().context("shard state lost")?;
             let header_seed = (config.seed as i64).wrapping_mul(7919).wrapping_add(chunk_seq as i64);
             let (run, actor, steps) = (config.run_id.clone(), config.actor_id.clone(), config.rollout_steps);
+            let threads = config.torch_threads.max(1);
             let (shard_back, buf_back, policy_back, chunk) = tokio::task::spawn_blocking(move || {
+                // Per thread: libtorch's matrix products run on MKL/OpenMP, whose thread count is
+                // per calling thread; a blocking-pool thread would otherwise use every core and
+                // take the learner's one in asynchronous collection.
+                tch::set_num_threads(threads);
                 let header = ChunkHeader { run_id: &run, actor_id: &actor, chunk_seq, sample_seed: header_seed };
                 let chunk = collect_chunk(&mut shard, &mut policy, &mut buf, steps, &header);
                 (shard, buf, policy, chunk)

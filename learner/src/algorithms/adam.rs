@@ -32,11 +32,24 @@ impl Adam {
 
     /// One Adam step with learning rate `lr` on the gradients currently held by `params`.
     pub fn step(&mut self, params: &[&Tensor], lr: f64) -> Result<(), tch::TchError> {
+        self.step_with_rates(params, &vec![lr; params.len()])
+    }
+
+    /// One Adam step where parameter `i` moves with learning rate `rates[i]` (the moments are
+    /// the same as for one shared rate; only the step size differs per parameter).
+    pub fn step_with_rates(&mut self, params: &[&Tensor], rates: &[f64]) -> Result<(), tch::TchError> {
+        if rates.len() != params.len() {
+            return Err(tch::TchError::Shape(format!(
+                "Adam: {} learning rates for {} parameters",
+                rates.len(),
+                params.len()
+            )));
+        }
         let _guard = tch::no_grad_guard();
         self.step += 1;
         let bias1 = 1.0 - self.beta1.powi(self.step as i32);
         let bias2 = 1.0 - self.beta2.powi(self.step as i32);
-        for ((p, m), v) in params.iter().zip(&mut self.exp_avg).zip(&mut self.exp_avg_sq) {
+        for (((p, m), v), &lr) in params.iter().zip(&mut self.exp_avg).zip(&mut self.exp_avg_sq).zip(rates) {
             let g = p.grad();
             if !g.defined() {
                 continue;
@@ -97,6 +110,20 @@ mod tests {
         adam.step(&[&p], 0.01)?;
         let want = Tensor::from_slice(&[0.99f32, -1.99, 2.99]);
         assert!(f64::try_from((p.detach() - want).abs().max())? < 1e-5);
+        Ok(())
+    }
+
+    #[test]
+    fn each_parameter_moves_by_its_own_rate_and_a_rate_count_mismatch_is_refused() -> Result<(), tch::TchError> {
+        let a = Tensor::from_slice(&[1.0f32, 1.0]).set_requires_grad(true);
+        let b = Tensor::from_slice(&[1.0f32]).set_requires_grad(true);
+        (a.sum(Kind::Float) - b.sum(Kind::Float)).backward();
+        let mut adam = Adam::new(&[&a, &b], 0.9, 0.999, 1e-8)?;
+        assert!(adam.step_with_rates(&[&a, &b], &[0.1]).is_err());
+        assert_eq!(adam.step, 0, "a refused step leaves the optimiser as it was");
+        adam.step_with_rates(&[&a, &b], &[0.1, 0.001])?;
+        assert!(f64::try_from((a.detach() - 0.9).abs().max())? < 1e-5);
+        assert!(f64::try_from((b.detach() - 1.001).abs().max())? < 1e-6);
         Ok(())
     }
 

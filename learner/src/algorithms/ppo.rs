@@ -70,6 +70,12 @@ impl Ppo {
         } else {
             mb.advantages.shallow_clone()
         };
+        // Decoupled PPO: w·min(r·A, clip(r)·A) = min(r·wA, clip(r)·wA) for w > 0, so weighting the
+        // advantage leaves the clipped loss itself (and its PyTorch check) as it is.
+        let advantages = match &mb.behaviour_weight {
+            Some(w) => advantages.f_mul(w)?,
+            None => advantages,
+        };
         let (returns, old_values) = if self.policy.config.normalize_value {
             let norm = |t: &Tensor| -> Result<Tensor, AlgorithmError> {
                 Ok(self.policy.value_norm.normalize(&t.f_unsqueeze(-1)?, None)?.f_squeeze_dim(-1)?)
@@ -113,13 +119,18 @@ impl Ppo {
         }
         let params = self.policy.parameters();
         let refs: Vec<&Tensor> = params.iter().map(|(_, t)| *t).collect();
+        let critic_lr = self.config.critic_rate(self.learning_rate);
+        let rates: Vec<f64> = params
+            .iter()
+            .map(|(name, _)| if is_value_parameter(name) { critic_lr } else { self.learning_rate })
+            .collect();
         zero_grad(&refs);
         loss.terms.total.f_backward()?;
         let grad_norm = clip_grad_norm(&refs, self.config.max_grad_norm)?;
         if !grad_norm.is_finite() {
             return Err(AlgorithmError::NonFinite { what: "gradient norm", value: grad_norm });
         }
-        self.optimizer.step(&refs, self.learning_rate)?;
+        self.optimizer.step_with_rates(&refs, &rates)?;
         Ok((loss, grad_norm, demo_loss))
     }
 
@@ -131,6 +142,12 @@ impl Ppo {
             storage.flat_minibatches(n, &mut self.shuffler)?
         })
     }
+}
+
+/// Parameters of the value network (its MLP and, for the LSTM teacher, its own memory), which
+/// `ppo.critic_learning_rate` drives; everything else belongs to the policy.
+fn is_value_parameter(name: &str) -> bool {
+    name.starts_with("critic.") || name.starts_with("memory_c.")
 }
 
 impl Algorithm for Ppo {
@@ -192,5 +209,23 @@ impl Algorithm for Ppo {
             return Err(AlgorithmError::NonFinite { what: "loss", value: stats.policy_loss + stats.value_loss });
         }
         Ok(stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_value_parameter;
+    use promptpick_common::models::{ActorCritic, ModelConfig, NetKind};
+
+    #[test]
+    fn value_parameters_are_the_critic_and_its_memory_and_nothing_of_the_policy() {
+        let config = ModelConfig { kind: NetKind::Lstm, lstm_hidden: 8, hidden: vec![8], ..ModelConfig::default() };
+        let policy = ActorCritic::new(&config, tch::Device::Cpu, 0).expect("small LSTM actor-critic");
+        let names: Vec<String> = policy.parameters().into_iter().map(|(n, _)| n).collect();
+        let (value, rest): (Vec<&String>, Vec<&String>) = names.iter().partition(|n| is_value_parameter(n));
+        assert!(value.iter().any(|n| n.starts_with("memory_c.")), "the critic's LSTM: {value:?}");
+        assert!(value.iter().any(|n| n.starts_with("critic.")), "the critic's MLP: {value:?}");
+        assert!(rest.iter().any(|n| n.as_str() == "log_std") && rest.iter().any(|n| n.starts_with("memory_a.")));
+        assert!(rest.iter().all(|n| n.starts_with("actor.") || n.starts_with("memory_a.") || n.as_str() == "log_std"));
     }
 }

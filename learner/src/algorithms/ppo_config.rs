@@ -82,6 +82,11 @@ pub struct PpoConfig {
     pub lr_min: f64,
     /// Upper bound of the adaptive learning rate.
     pub lr_max: f64,
+    /// Fixed learning rate of the value network (`critic*` and `memory_c*` parameters); 0 = the
+    /// policy's rate. The KL-adaptive rate exists to bound how far the *policy* moves; with a
+    /// small action σ it sits near 10⁻⁶, which also starves the critic of updates (and with it
+    /// the advantages), though the critic's move does not enter the KL at all.
+    pub critic_learning_rate: f64,
     /// Global gradient-norm clip.
     pub max_grad_norm: f64,
     /// Normalise advantages to zero mean and unit std within each minibatch.
@@ -119,6 +124,7 @@ impl Default for PpoConfig {
             desired_kl: 0.016,
             lr_min: 1e-5,
             lr_max: 1e-2,
+            critic_learning_rate: 0.0,
             max_grad_norm: 1.0,
             normalize_advantage_per_minibatch: true,
             adam_beta1: 0.9,
@@ -155,7 +161,18 @@ impl PpoConfig {
         if !positive(self.lr_min) || self.lr_min > self.lr_max {
             return Err(format!("ppo: need 0 < lr_min ({}) <= lr_max ({})", self.lr_min, self.lr_max));
         }
+        if !(self.critic_learning_rate.is_finite() && self.critic_learning_rate >= 0.0) {
+            return Err(format!(
+                "ppo: critic_learning_rate ({}) must be finite and ≥ 0 (0 = the policy's rate)",
+                self.critic_learning_rate
+            ));
+        }
         self.demos.validate()
+    }
+
+    /// The value network's learning rate when the policy's is `policy_lr`.
+    pub fn critic_rate(&self, policy_lr: f64) -> f64 {
+        if self.critic_learning_rate > 0.0 { self.critic_learning_rate } else { policy_lr }
     }
 }
 
@@ -172,6 +189,20 @@ mod tests {
                 .validate()
                 .expect_err("out of range");
             assert!(err.contains("bounds_loss_coef") && err.contains(&format!("{limit}")), "{err}");
+        }
+    }
+
+    #[test]
+    fn critic_rate_follows_the_policy_unless_set_and_bad_values_are_refused() {
+        let shared = PpoConfig::default();
+        assert_eq!(shared.critic_rate(2e-6), 2e-6);
+        let own = PpoConfig { critic_learning_rate: 1e-4, ..PpoConfig::default() };
+        assert!(own.validate().is_ok());
+        assert_eq!(own.critic_rate(2e-6), 1e-4);
+        for bad in [-1e-4, f64::NAN, f64::INFINITY] {
+            let err =
+                PpoConfig { critic_learning_rate: bad, ..PpoConfig::default() }.validate().expect_err("out of range");
+            assert!(err.contains("critic_learning_rate") && err.contains(&format!("{bad}")), "{err}");
         }
     }
 }

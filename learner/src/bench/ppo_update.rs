@@ -106,6 +106,7 @@ fn synthetic_minibatch(ppo: &Ppo, spec: &PpoUpdateBenchSpec, device: Device) -> 
         returns: Tensor::f_randn(lead.as_slice(), f)?,
         old_mean: Tensor::f_zeros(with(&[cfg.action_dim]).as_slice(), f)?,
         old_std: Tensor::f_ones(with(&[cfg.action_dim]).as_slice(), f)?,
+        behaviour_weight: None,
         sequence: seq,
     };
     // Old log-probs and means from the initial policy keep the ratio near 1, as in a real update.

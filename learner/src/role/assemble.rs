@@ -2,6 +2,8 @@
 //! actor's envs become a block of columns. Chunks carry no action means, so the old policy's means
 //! are recomputed here in one no-grad pass (exact for lag 0, which is the default; with a lag bound
 //! the KL used for the adaptive learning rate is then measured against the learner's pre-update policy).
+//! When some chunk lags, the same pass gives the pre-update (proximal) policy's log-probabilities
+//! of the taken actions, and the update runs as decoupled PPO (see `RolloutStorage::proximal_log_probs`).
 
 use anyhow::{Context, ensure};
 use promptpick_common::models::{ActorCritic, RecurrentState, SequenceContext};
@@ -20,9 +22,11 @@ fn to_tensor(t: &protocol::Tensor, device: Device) -> anyhow::Result<Tensor> {
 }
 
 /// Builds the storage (returns and advantages not yet computed) and the bootstrap values `[M]`.
+/// `learner_version` is the version `policy` holds: chunks of an older one make it decoupled PPO.
 pub fn assemble(
     chunks: &[RolloutChunk],
     policy: &ActorCritic,
+    learner_version: u64,
     device: Device,
 ) -> anyhow::Result<(RolloutStorage, Tensor)> {
     ensure!(!chunks.is_empty(), "no chunks to assemble");
@@ -31,6 +35,7 @@ pub fn assemble(
     let shape = RolloutShape::for_model(&policy.config, steps, envs);
     let mut storage = RolloutStorage::new(shape, device);
     let mut last_values = Vec::with_capacity(chunks.len());
+    let mut proximal_log_probs = Vec::with_capacity(chunks.len());
     let mut col = 0i64;
     let _no_grad = tch::no_grad_guard();
     for chunk in chunks {
@@ -51,7 +56,8 @@ pub fn assemble(
             None if policy.is_recurrent() => Some(RecurrentState::zeros(&policy.config, m, device)),
             None => None,
         };
-        let mean = old_means(policy, &obs, &actions, &dones, start.as_ref())?;
+        let (mean, proximal) = proximal_policy(policy, &obs, &actions, &dones, start.as_ref())?;
+        proximal_log_probs.push(proximal);
         let std = policy.log_std.exp().expand_as(&mean);
         // Only the chunk's first step carries a real recurrent state; sequence minibatches read
         // states at sequence starts, so the runner sets seq_len = T for recurrent nets.
@@ -83,16 +89,21 @@ pub fn assemble(
         col += m;
     }
     storage.cursor = steps;
+    if chunks.iter().any(|c| c.policy_version < learner_version) {
+        storage.proximal_log_probs = Some(Tensor::cat(&proximal_log_probs, 1));
+    }
     Ok((storage, Tensor::cat(&last_values, 0)))
 }
 
-fn old_means(
+/// The learner's policy on a chunk: action means `[T, M, A]` and log-probabilities of the taken
+/// actions `[T, M]`.
+fn proximal_policy(
     policy: &ActorCritic,
     obs: &Tensor,
     actions: &Tensor,
     dones: &Tensor,
     start: Option<&RecurrentState>,
-) -> anyhow::Result<Tensor> {
+) -> anyhow::Result<(Tensor, Tensor)> {
     let size = obs.size();
     let (t, m) = (size[0], size[1]);
     match start {
@@ -100,11 +111,12 @@ fn old_means(
             // A new episode starts at step l if the env was done after step l − 1.
             let starts = Tensor::cat(&[dones.narrow(0, 0, 1).zeros_like(), dones.narrow(0, 0, t - 1)], 0);
             let seq = SequenceContext { start, episode_starts: &starts };
-            Ok(policy.evaluate(obs, actions, Some(seq))?.mean)
+            let eval = policy.evaluate(obs, actions, Some(seq))?;
+            Ok((eval.mean, eval.log_prob))
         }
         None => {
             let flat = policy.evaluate(&obs.reshape([t * m, -1]), &actions.reshape([t * m, -1]), None)?;
-            Ok(flat.mean.reshape([t, m, -1]))
+            Ok((flat.mean.reshape([t, m, -1]), flat.log_prob.reshape([t, m])))
         }
     }
 }

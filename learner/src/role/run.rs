@@ -177,7 +177,9 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
         accepted.sort_by(|a, b| a.actor_id.cmp(&b.actor_id));
         let update_started = Instant::now();
         let stats = tokio::task::block_in_place(|| -> anyhow::Result<_> {
-            let (mut storage, last_values) = assemble(&accepted, &ppo.policy, device)?;
+            // The thread count of MKL/OpenMP is per calling thread, and this may be any runtime worker.
+            tch::set_num_threads(config.torch_threads.max(1));
+            let (mut storage, last_values) = assemble(&accepted, &ppo.policy, version, device)?;
             storage.compute_returns(&last_values, ppo.config.gamma, ppo.config.lambda)?;
             let stats = ppo.update(&storage).context("PPO update")?;
             Ok((stats, storage.num_samples() as u64))

@@ -20,9 +20,17 @@ pub struct MiniBatch {
     pub returns: Tensor,
     pub old_mean: Tensor,
     pub old_std: Tensor,
+    /// Decoupled PPO only (lagged samples): π_prox / π_behaviour per sample, capped at
+    /// [`MAX_BEHAVIOUR_WEIGHT`]; `old_log_probs` are then the proximal policy's.
+    pub behaviour_weight: Option<Tensor>,
     /// Recurrent only: state at the first step of each sequence, and the `[L, K]` episode starts.
     pub sequence: Option<(RecurrentState, Tensor)>,
 }
+
+/// Cap of the importance weight π_prox / π_behaviour of a lagged sample: a rare action that the
+/// proximal policy finds far likelier than the behaviour policy did would otherwise scale its
+/// advantage without bound (truncated importance weights, as V-trace's ρ̄).
+pub const MAX_BEHAVIOUR_WEIGHT: f64 = 2.0;
 
 impl MiniBatch {
     pub fn num_samples(&self) -> i64 {
@@ -31,6 +39,18 @@ impl MiniBatch {
 }
 
 impl RolloutStorage {
+    /// The log-probabilities the ratio is taken against and, for lagged samples, the behaviour
+    /// weights π_prox / π_behaviour (both `[T, M]`).
+    fn ratio_anchor(&self) -> Result<(Tensor, Option<Tensor>), StorageError> {
+        Ok(match &self.proximal_log_probs {
+            None => (self.log_probs.shallow_clone(), None),
+            Some(prox) => {
+                let weight = prox.f_sub(&self.log_probs)?.f_exp()?.f_clamp_max(MAX_BEHAVIOUR_WEIGHT)?;
+                (prox.shallow_clone(), Some(weight))
+            }
+        })
+    }
+
     /// `num_minibatches` shuffled flat minibatches covering every sample once.
     pub fn flat_minibatches(&self, num_minibatches: i64, rng: &mut Shuffler) -> Result<Vec<MiniBatch>, StorageError> {
         let n = self.num_samples();
@@ -45,10 +65,12 @@ impl RolloutStorage {
             shape.extend_from_slice(&dims[2..]);
             Ok(t.f_reshape(shape.as_slice())?)
         };
+        let (anchor, weight) = self.ratio_anchor()?;
+        let weight = weight.as_ref().map(flat).transpose()?;
         let fields = [
             flat(&self.obs)?,
             flat(&self.actions)?,
-            flat(&self.log_probs)?,
+            flat(&anchor)?,
             flat(&self.values)?,
             flat(&self.advantages)?,
             flat(&self.returns)?,
@@ -70,6 +92,7 @@ impl RolloutStorage {
                 returns: pick(5)?,
                 old_mean: pick(6)?,
                 old_std: pick(7)?,
+                behaviour_weight: weight.as_ref().map(|w| w.f_index_select(0, &idx)).transpose()?,
                 sequence: None,
             });
         }
@@ -120,10 +143,12 @@ impl RolloutStorage {
         let done = self.dones.f_reshape([chunks, seq_len, m])?;
         let shifted = Tensor::f_cat(&[done.f_narrow(1, 0, 1)?.f_zeros_like()?, done.f_narrow(1, 0, seq_len - 1)?], 1)?;
         let episode_starts = shifted.f_permute([1, 0, 2])?.f_reshape([seq_len, sequences])?.f_to_kind(Kind::Float)?;
+        let (anchor, weight) = self.ratio_anchor()?;
+        let weight = weight.as_ref().map(seqs).transpose()?;
         let fields = [
             seqs(&self.obs)?,
             seqs(&self.actions)?,
-            seqs(&self.log_probs)?,
+            seqs(&anchor)?,
             seqs(&self.values)?,
             seqs(&self.advantages)?,
             seqs(&self.returns)?,
@@ -148,6 +173,7 @@ impl RolloutStorage {
                 returns: pick(5)?,
                 old_mean: pick(6)?,
                 old_std: pick(7)?,
+                behaviour_weight: weight.as_ref().map(|w| w.f_index_select(1, &idx)).transpose()?,
                 sequence: Some((state, pick(8)?)),
             });
         }

@@ -6,6 +6,6 @@ pub mod rollout;
 pub mod shuffle;
 
 pub use gae::{GaeOutput, gae};
-pub use minibatch::MiniBatch;
+pub use minibatch::{MAX_BEHAVIOUR_WEIGHT, MiniBatch};
 pub use rollout::{RolloutShape, RolloutStorage, StorageError, Transition};
 pub use shuffle::Shuffler;

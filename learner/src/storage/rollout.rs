@@ -74,6 +74,12 @@ pub struct RolloutStorage {
     pub hidden_c: Option<Tensor>,
     pub advantages: Tensor,
     pub returns: Tensor,
+    /// Log-probabilities `[T, M]` of the taken actions under the learner's policy before this
+    /// update (the *proximal* policy), set when some samples came from an older policy
+    /// (asynchronous collection, lag > 0). Then the surrogate's ratio and clip are taken against
+    /// this policy and each sample's advantage is weighted by π_prox / π_behaviour (decoupled
+    /// PPO, Hilton et al. 2021): lagged data no longer starts the update half-clipped.
+    pub proximal_log_probs: Option<Tensor>,
     /// Next step written by [`add`](Self::add).
     pub cursor: i64,
 }
@@ -98,6 +104,7 @@ impl RolloutStorage {
             hidden_h: hidden,
             advantages: Tensor::zeros([t, m], f),
             returns: Tensor::zeros([t, m], f),
+            proximal_log_probs: None,
             cursor: 0,
         }
     }
