@@ -68,6 +68,6 @@ fn lagged_samples_start_unclipped_against_the_proximal_policy_with_capped_weight
         .clamp_max(MAX_BEHAVIOUR_WEIGHT);
     assert!(f64::try_from((&weight - &want).abs().max()).unwrap() < 1e-6);
     let (lo, hi) = (f64::try_from(weight.min()).unwrap(), f64::try_from(weight.max()).unwrap());
-    assert!(lo < 1.0 && hi <= MAX_BEHAVIOUR_WEIGHT, "weights in (0, cap]: {lo} … {hi}");
+    assert!(lo < 1.0 && hi <= MAX_BEHAVIOUR_WEIGHT, "some weights below 1, none above the cap: {lo} … {hi}");
     assert!(plain.flat_minibatches(1, &mut Shuffler::new(0)).unwrap()[0].behaviour_weight.is_none());
 }

@@ -82,7 +82,7 @@ pub struct PpoConfig {
     pub lr_min: f64,
     /// Upper bound of the adaptive learning rate.
     pub lr_max: f64,
-    /// Fixed learning rate of the value network (`critic*` and `memory_c*` parameters); 0 = the
+    /// Fixed learning rate of the value network (`critic.*` and `memory_c.*` parameters); 0 = the
     /// policy's rate. The KL-adaptive rate exists to bound how far the *policy* moves; with a
     /// small action σ it sits near 10⁻⁶, which also starves the critic of updates (and with it
     /// the advantages), though the critic's move does not enter the KL at all.
