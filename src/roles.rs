@@ -33,6 +33,9 @@ pub fn actor_config(
         rollout_steps: run.cluster.rollout_steps,
         seed: actor_seed(run, index),
         sync: run.cluster.sync,
+        max_chunks_ahead: if run.cluster.sync { 0 } else { run.cluster.max_chunks_ahead },
+        // As long as the learner tolerates a silent actor: past it, the learner stops waiting too.
+        ack_wait_seconds: run.cluster.actor_timeout_seconds,
         transport,
         metrics_addr,
         torch_threads: run.cluster.actor_torch_threads,

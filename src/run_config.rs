@@ -115,6 +115,9 @@ pub struct ClusterConfig {
     pub sync: bool,
     /// Largest accepted policy lag; 0 with `sync` is on-policy PPO.
     pub max_policy_lag: u64,
+    /// Without `sync`: chunks an actor may have sent that the learner has not trained on yet
+    /// before it waits for the next version (0 = never wait; the surplus goes stale and is dropped).
+    pub max_chunks_ahead: u64,
     /// Seconds the learner waits for a silent actor before dropping it from an update.
     pub actor_timeout_seconds: f64,
     pub actor_torch_threads: i32,
@@ -133,6 +136,7 @@ impl Default for ClusterConfig {
             rollout_steps: 32,
             sync: true,
             max_policy_lag: 0,
+            max_chunks_ahead: 2,
             actor_timeout_seconds: 30.0,
             actor_torch_threads: 1,
             learner_torch_threads: 2,
@@ -300,6 +304,15 @@ impl RunConfig {
         anyhow::ensure!(c.envs_per_actor > 0, "cluster.envs_per_actor must be at least 1");
         anyhow::ensure!(c.rollout_steps > 0, "cluster.rollout_steps must be at least 1");
         anyhow::ensure!(c.actor_timeout_seconds > 0.0, "cluster.actor_timeout_seconds must be positive");
+        // An actor k chunks ahead sends chunks that lag by up to k − 1 versions when they are used.
+        anyhow::ensure!(
+            c.sync || c.max_chunks_ahead == 0 || c.max_chunks_ahead <= c.max_policy_lag + 1,
+            "cluster.max_chunks_ahead = {} lets chunks lag by {} versions, beyond cluster.max_policy_lag = {}: \
+             raise max_policy_lag or lower max_chunks_ahead (0 = actors never wait)",
+            c.max_chunks_ahead,
+            c.max_chunks_ahead - 1,
+            c.max_policy_lag
+        );
         anyhow::ensure!(self.checkpoint.keep >= 2, "checkpoint.keep must be at least 2");
         self.sim.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.ppo.validate().map_err(|e| anyhow::anyhow!("ppo: {e}"))?;
@@ -432,6 +445,17 @@ mod tests {
         assert_refused("tabletop-1", "object_curriculum.rate_step=0", "object_curriculum: rate_step");
         let err = student_stage_error("object_curriculum.enabled=true");
         assert!(err.contains("object_curriculum is for teacher training"), "{err}");
+    }
+
+    #[test]
+    fn asynchronous_actors_may_not_run_further_ahead_than_the_lag_bound_allows() {
+        let set = |v: &[&str]| RunConfig::resolve("tabletop-1", &v.iter().map(|s| s.to_string()).collect::<Vec<_>>());
+        let ok = set(&["cluster.sync=false", "cluster.max_policy_lag=1"]).unwrap();
+        assert_eq!(ok.cluster.max_chunks_ahead, 2, "the default keeps one chunk queued while the next is collected");
+        let err = set(&["cluster.sync=false", "cluster.max_policy_lag=1", "cluster.max_chunks_ahead=3"]).unwrap_err();
+        assert!(format!("{err:#}").contains("cluster.max_chunks_ahead = 3 lets chunks lag by 2"), "{err:#}");
+        set(&["cluster.sync=false", "cluster.max_policy_lag=0", "cluster.max_chunks_ahead=0"]).unwrap();
+        set(&["cluster.max_chunks_ahead=9"]).expect("ignored by synchronous collection");
     }
 
     #[test]

@@ -16,7 +16,10 @@ type Res = Result<(), Box<dyn std::error::Error>>;
 #[test]
 fn a_student_is_evaluated_with_the_segmenter_in_the_loop() -> Res {
     let dir = tempfile::tempdir()?;
-    let path = dir.path().join("student.safetensors");
+    // In a folder of its own: `eval` also looks for a run config one folder up, which is then the
+    // (empty) temporary directory and not whatever the system's temp folder holds.
+    std::fs::create_dir(dir.path().join("student"))?;
+    let path = dir.path().join("student/student.safetensors");
     StudentPolicy::new(
         &StudentConfig { num_points: 64, ..StudentConfig::with_memory(MemoryKind::Lstm) },
         tch::Device::Cpu,

@@ -12,7 +12,10 @@ use promptpick_common::models::{ActorCritic, ModelConfig, StudentPolicy};
 #[test]
 fn smoke_student_preset_runs_dagger_with_the_segmenter_in_the_loop() {
     let dir = tempfile::tempdir().unwrap();
-    let teacher = dir.path().join("teacher.safetensors");
+    // In a folder of its own: the run-config lookup also tries the folder above, which is then the
+    // (empty) temporary directory and not whatever the system's temp folder holds.
+    std::fs::create_dir(dir.path().join("teacher")).unwrap();
+    let teacher = dir.path().join("teacher/teacher.safetensors");
     let net =
         ActorCritic::new(&ModelConfig { hidden: vec![32, 32], ..ModelConfig::default() }, tch::Device::Cpu, 1).unwrap();
     net.save_file(&teacher).unwrap();

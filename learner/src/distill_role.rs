@@ -195,6 +195,8 @@ pub async fn run(config: DistillLearnerConfig, shutdown: watch::Receiver<bool>) 
             net: net.clone(),
             safetensors: dagger.policy.to_safetensors_bytes()?,
             published_unix_ns: unix_ns(),
+            // Student actors pace by `chunks_per_version`, not by acknowledgements.
+            consumed_chunks: Default::default(),
         })?)
     };
     let bytes = publish(&dagger, version)?;

@@ -27,6 +27,14 @@ pub struct ActorConfig {
     /// Synchronous collection: after sending a chunk of version v, wait for v+1 before acting
     /// again, so that every sample of an update comes from the current policy.
     pub sync: bool,
+    /// Asynchronous collection (`sync` off): chunks sent that the learner has not yet trained on
+    /// (acknowledged in its weights messages) before this actor waits for the next version;
+    /// 0 = never wait.
+    #[serde(default)]
+    pub max_chunks_ahead: u64,
+    /// Longest wait for an acknowledgement before collecting anyway (a learner that lost chunks).
+    #[serde(default = "default_ack_wait_seconds")]
+    pub ack_wait_seconds: f64,
     pub transport: TransportConfig,
     pub metrics_addr: Option<SocketAddr>,
     /// libtorch intra-op threads for inference (1: actors own one core each).
@@ -39,4 +47,8 @@ pub struct ActorConfig {
     /// Targets drawn by this actor's running lifted rate per object (training's object curriculum).
     #[serde(default)]
     pub object_curriculum: super::object_curriculum::ObjectCurriculumConfig,
+}
+
+fn default_ack_wait_seconds() -> f64 {
+    30.0
 }

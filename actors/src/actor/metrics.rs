@@ -17,6 +17,8 @@ pub struct ActorMetrics {
     pub weights_received: IntCounter,
     pub weights_latency: Histogram,
     pub sync_wait_seconds: prometheus::Counter,
+    pub ack_wait_seconds: prometheus::Counter,
+    pub ack_wait_timeouts: IntCounter,
     pub sim_unstable_resets: IntGauge,
     pub head_start_lifted_rate: prometheus::GaugeVec,
     pub curriculum_lifted_rate: prometheus::GaugeVec,
@@ -67,6 +69,14 @@ impl ActorMetrics {
                 "promptpick_actor_sync_wait_seconds_total",
                 "Time spent waiting for the next weights version in synchronous mode.",
             )?,
+            ack_wait_seconds: prometheus::Counter::new(
+                "promptpick_actor_ack_wait_seconds_total",
+                "Asynchronous collection: time spent waiting for the learner to train on this actor's chunks (cluster.max_chunks_ahead).",
+            )?,
+            ack_wait_timeouts: IntCounter::new(
+                "promptpick_actor_ack_wait_timeouts_total",
+                "Waits for an acknowledgement given up after the timeout (the learner lost or dropped the chunks).",
+            )?,
             sim_unstable_resets: IntGauge::new(
                 "promptpick_sim_unstable_resets",
                 "Envs reset by the simulation's NaN / explosion guard since the actor started.",
@@ -97,6 +107,8 @@ impl ActorMetrics {
         registry.register(Box::new(m.weights_received.clone()))?;
         registry.register(Box::new(m.weights_latency.clone()))?;
         registry.register(Box::new(m.sync_wait_seconds.clone()))?;
+        registry.register(Box::new(m.ack_wait_seconds.clone()))?;
+        registry.register(Box::new(m.ack_wait_timeouts.clone()))?;
         registry.register(Box::new(m.sim_unstable_resets.clone()))?;
         registry.register(Box::new(m.head_start_lifted_rate.clone()))?;
         registry.register(Box::new(m.curriculum_lifted_rate.clone()))?;

@@ -1,5 +1,6 @@
 //! The actor role: one process stepping a simulation shard with the current policy and publishing
 //! rollout chunks stamped with the weights version that produced them.
+mod chunk_credit;
 mod collect;
 mod config;
 pub mod distill_collect;

@@ -14,6 +14,7 @@ use promptpick_common::protocol::{
 use promptpick_common::session::{self, open_session, publish_blocking};
 use tokio::sync::watch;
 
+use super::chunk_credit::ChunkCredit;
 use super::collect::{ChunkBuffers, ChunkHeader, collect_chunk};
 use super::config::ActorConfig;
 use super::head_start::HeadStartSampler;
@@ -104,12 +105,16 @@ pub async fn run(config: ActorConfig, mut shutdown: watch::Receiver<bool>) -> an
     let mut state = Some((shard, ChunkBuffers::new(config.rollout_steps, config.num_envs, head_start, curriculum)));
     let rollout_key = keys::rollouts(&run_id, &actor_id);
     let mut chunk_seq = 0u64;
+    let mut credit = ChunkCredit::new(config.max_chunks_ahead);
     let result: anyhow::Result<()> = async {
         loop {
             if *shutdown.borrow() || *stop_rx.borrow() {
                 return Ok(());
             }
             let newest = weights_rx.borrow_and_update().clone();
+            if let Some(w) = &newest {
+                credit.acknowledge(w.consumed_chunks.get(&config.actor_id).copied());
+            }
             if let Some(w) = newest.filter(|w| w.version != policy.version) {
                 if w.version < policy.version {
                     tracing::warn!(
@@ -117,6 +122,7 @@ pub async fn run(config: ActorConfig, mut shutdown: watch::Receiver<bool>) -> an
                         to = w.version,
                         "weights version went back: the learner resumed from a checkpoint"
                     );
+                    credit.forget_before(chunk_seq);
                 }
                 policy.update(&w.safetensors, w.version, config.num_envs)?;
                 note_weights_loaded(&metrics, &w);
@@ -160,6 +166,32 @@ pub async fn run(config: ActorConfig, mut shutdown: watch::Receiver<bool>) -> an
                     _ = stop_rx.wait_for(|s| *s) => return Ok(()),
                 }
                 metrics.sync_wait_seconds.inc_by(waited.elapsed().as_secs_f64());
+            } else if credit.must_wait(chunk_seq) {
+                let waited = Instant::now();
+                let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(config.ack_wait_seconds.max(0.0));
+                while credit.must_wait(chunk_seq) {
+                    tokio::select! {
+                        r = weights_rx.changed() => {
+                            r.context("weights channel closed")?;
+                            let newest = weights_rx.borrow().clone();
+                            credit.acknowledge(newest.as_ref().and_then(|w| w.consumed_chunks.get(&config.actor_id).copied()));
+                            if newest.is_some_and(|w| w.version < policy.version) {
+                                break; // a restarted learner: the loop's top forgets what it lost
+                            }
+                        }
+                        _ = tokio::time::sleep_until(deadline) => {
+                            metrics.ack_wait_timeouts.inc();
+                            tracing::warn!(
+                                unacknowledged = credit.unacknowledged(chunk_seq),
+                                "no acknowledgement from the learner in time; collecting anyway"
+                            );
+                            break;
+                        }
+                        _ = shutdown.wait_for(|s| *s) => return Ok(()),
+                        _ = stop_rx.wait_for(|s| *s) => return Ok(()),
+                    }
+                }
+                metrics.ack_wait_seconds.inc_by(waited.elapsed().as_secs_f64());
             }
         }
     }

@@ -1,4 +1,6 @@
 //! Messages the learner sends to every actor: new weights, and run control.
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use super::codec::{MessageKind, WireMessage};
@@ -22,6 +24,11 @@ pub struct WeightsPublished {
     /// Sender's wall clock (ns since the Unix epoch) just before publishing, to measure broadcast
     /// latency on one host.
     pub published_unix_ns: u64,
+    /// Actor id → `chunk_seq` of the newest chunk of that actor the learner has trained on (this
+    /// learner process; empty before its first update). Asynchronous actors pace themselves by it.
+    /// Absent on the wire = empty.
+    #[serde(default)]
+    pub consumed_chunks: BTreeMap<String, u64>,
 }
 
 impl WireMessage for WeightsPublished {

@@ -111,6 +111,7 @@ pub fn weights(n_bytes: usize) -> WeightsPublished {
         net: r#"{"kind":"mlp","hidden":[768,512,256]}"#.into(),
         safetensors: (0..n_bytes).map(|i| (i * 31 % 251) as u8).collect(),
         published_unix_ns: 1_765_000_000_000_000_000,
+        consumed_chunks: [("actor-0".to_string(), 41), ("actor-1".to_string(), 7)].into_iter().collect(),
     }
 }
 

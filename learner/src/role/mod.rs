@@ -4,6 +4,7 @@ mod assemble;
 mod barrier;
 mod config;
 mod episode_stats;
+mod intake;
 mod metrics;
 mod outputs;
 mod run;

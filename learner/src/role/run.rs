@@ -2,7 +2,7 @@
 //! actors (the barrier), update with PPO, publish v+1; checkpoint every K iterations; answer
 //! late joiners' weight queries; stop when the budget is spent.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
@@ -17,9 +17,10 @@ use tch::Device;
 use tokio::sync::watch;
 
 use super::assemble::assemble;
-use super::barrier::{Barrier, Offer};
+use super::barrier::Barrier;
 use super::config::LearnerConfig;
 use super::episode_stats::EpisodeWindow;
+use super::intake::Intake;
 use super::metrics::LearnerMetrics;
 use super::outputs::RunOutputs;
 use crate::algorithms::{Algorithm, Ppo};
@@ -86,28 +87,28 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
     let latest = LatestWeights::serve(&session, &run_id).await?;
 
     let mut version = iteration + 1;
-    let publish = |ppo: &Ppo, version: u64, iteration: u64| -> anyhow::Result<Vec<u8>> {
-        let msg = WeightsPublished {
-            run_id: config.run_id.clone(),
-            version,
-            iteration,
-            net: serde_json::to_string(&ppo.policy.config)?,
-            safetensors: ppo.policy.to_safetensors_bytes()?,
-            published_unix_ns: unix_ns(),
+    let publish =
+        |ppo: &Ppo, version: u64, iteration: u64, consumed: &BTreeMap<String, u64>| -> anyhow::Result<Vec<u8>> {
+            let msg = WeightsPublished {
+                run_id: config.run_id.clone(),
+                version,
+                iteration,
+                net: serde_json::to_string(&ppo.policy.config)?,
+                safetensors: ppo.policy.to_safetensors_bytes()?,
+                published_unix_ns: unix_ns(),
+                consumed_chunks: consumed.clone(),
+            };
+            Ok(wire.encode(&msg)?)
         };
-        Ok(wire.encode(&msg)?)
-    };
-    let bytes = publish(&ppo, version, iteration)?;
+    let bytes = publish(&ppo, version, iteration, &BTreeMap::new())?;
     latest.set(bytes.clone())?;
     publish_blocking(&session, &keys::weights(&run_id), bytes).await?;
     metrics.version.set(version as i64);
     tracing::info!(version, iteration, "published initial weights");
 
     let timeout = Duration::from_secs_f64(config.actor_timeout_seconds);
-    let mut barrier = Barrier::new(version, config.max_policy_lag, timeout, BTreeSet::new(), Instant::now());
-    let mut accepted: Vec<RolloutChunk> = Vec::new();
-    let mut lags: Vec<u64> = Vec::new();
-    let mut dropped_chunks = 0u64;
+    let mut intake =
+        Intake::new(Barrier::new(version, config.max_policy_lag, timeout, BTreeSet::new(), Instant::now()));
     let mut window = EpisodeWindow::new(200);
     let started = Instant::now();
     let mut iter_started = Instant::now();
@@ -131,55 +132,40 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
                         continue;
                     }
                 };
-                let fate = barrier.offer(&chunk.actor_id, chunk.policy_version, Instant::now());
-                match fate {
-                    Offer::Accepted { lag } => {
-                        metrics.chunks.with_label_values(&["accepted"]).inc();
-                        metrics.policy_lag.observe(lag as f64);
-                        lags.push(lag);
-                        window.extend(&chunk.episodes);
-                        accepted.push(chunk);
-                    }
-                    Offer::TooStale { .. } | Offer::Surplus | Offer::FromTheFuture => {
-                        let label = match fate { Offer::TooStale { .. } => "too_stale", Offer::Surplus => "surplus", _ => "from_the_future" };
-                        metrics.chunks.with_label_values(&[label]).inc();
-                        // Episodes in a dropped chunk still happened: keep them in the statistics.
-                        window.extend(&chunk.episodes);
-                        dropped_chunks += 1;
-                    }
-                }
+                // Episodes count whatever the chunk's fate: they happened.
+                window.extend(&chunk.episodes);
+                intake.receive(chunk, Instant::now(), &metrics);
             }
             m = members.next() => match m {
                 Some(Membership::Joined(k)) => if let Some(a) = keys::actor_of(&run_id, &k) {
                     tracing::info!(actor = a.as_str(), "actor joined");
-                    barrier.joined(a.as_str());
+                    intake.barrier.joined(a.as_str());
                 },
                 Some(Membership::Left(k)) => if let Some(a) = keys::actor_of(&run_id, &k) {
                     tracing::warn!(actor = a.as_str(), "actor left");
-                    barrier.left(a.as_str());
+                    intake.barrier.left(a.as_str());
                 },
                 None => anyhow::bail!("membership subscription closed"),
             },
             _ = tick.tick() => {}
             _ = shutdown.changed() => {}
         }
-        metrics.live_actors.set(barrier.live().len() as i64);
+        metrics.live_actors.set(intake.barrier.live().len() as i64);
         let now = Instant::now();
-        let enough = accepted.len() >= config.min_actors.max(1) || iteration > start_iteration;
-        if !(enough && barrier.ready(now)) {
+        let enough = intake.accepted_count() >= config.min_actors.max(1) || iteration > start_iteration;
+        if !(enough && intake.barrier.ready(now)) {
             continue;
         }
-        for a in barrier.take_dropped() {
+        for a in intake.barrier.take_dropped() {
             metrics.actors_dropped.inc();
             tracing::warn!(actor = %a, "actor silent past the timeout; continuing without it");
         }
-        // Arrival order is a race; actor order is not. Sorting keeps a synchronous run reproducible.
-        accepted.sort_by(|a, b| a.actor_id.cmp(&b.actor_id));
         let update_started = Instant::now();
+        let batch = intake.batch();
         let stats = tokio::task::block_in_place(|| -> anyhow::Result<_> {
             // The thread count of MKL/OpenMP is per calling thread, and this may be any runtime worker.
             tch::set_num_threads(config.torch_threads.max(1));
-            let (mut storage, last_values) = assemble(&accepted, &ppo.policy, version, device)?;
+            let (mut storage, last_values) = assemble(batch, &ppo.policy, version, device)?;
             storage.compute_returns(&last_values, ppo.config.gamma, ppo.config.lambda)?;
             let stats = ppo.update(&storage).context("PPO update")?;
             Ok((stats, storage.num_samples() as u64))
@@ -194,7 +180,7 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
         metrics.record_update(&stats);
         metrics.update_seconds.observe(update_seconds);
         let publish_started = Instant::now();
-        let bytes = publish(&ppo, version, iteration)?;
+        let bytes = publish(&ppo, version, iteration, intake.consumed())?;
         latest.set(bytes.clone())?;
         publish_blocking(&session, &keys::weights(&run_id), bytes).await?;
         metrics.publish_seconds.observe(publish_started.elapsed().as_secs_f64());
@@ -210,7 +196,7 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
         let nan_if_empty = |v: f64| if means.episodes == 0 { f64::NAN } else { v };
         let end = |k: &str| nan_if_empty(means.ends.get(k).copied().unwrap_or(0.0));
         let wall = wall_offset + started.elapsed().as_secs_f64();
-        let mean_lag = lags.iter().sum::<u64>() as f64 / lags.len().max(1) as f64;
+        let mean_lag = intake.mean_lag();
         outputs.append(&[
             iteration as f64,
             version as f64,
@@ -235,9 +221,9 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
             stats.clip_fraction,
             stats.grad_norm,
             update_seconds,
-            barrier.live().len() as f64,
+            intake.barrier.live().len() as f64,
             mean_lag,
-            dropped_chunks as f64,
+            intake.dropped() as f64,
             end("time_out"),
             end("arm_contact"),
             end("support_contact"),
@@ -262,9 +248,9 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
             goal_rate: means.goal_rate,
             reward_terms: means.terms.clone(),
             losses: loss_table(&stats),
-            live_actors: barrier.live().len() as u32,
+            live_actors: intake.barrier.live().len() as u32,
             mean_policy_lag: mean_lag,
-            dropped_chunks,
+            dropped_chunks: intake.dropped(),
         };
         let _ = session::publish_droppable(&session, &keys::learner_status(&run_id), wire.encode(&progress)?).await;
         tracing::info!(
@@ -280,9 +266,7 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
         if config.checkpoint_every > 0 && iteration.is_multiple_of(config.checkpoint_every) {
             checkpoint(&config, &ckpt_dir, iteration, &ppo, &outputs)?;
         }
-        accepted.clear();
-        lags.clear();
-        barrier.advance(version, Instant::now());
+        intake.advance(version, Instant::now(), &metrics);
     }
     let already_saved = config.checkpoint_every > 0 && iteration.is_multiple_of(config.checkpoint_every);
     if iteration > start_iteration && !already_saved {
