@@ -12,7 +12,8 @@ pub enum Offer {
     Accepted { lag: u64 },
     /// Older than the staleness bound allows; counted and dropped.
     TooStale { lag: u64 },
-    /// The actor already gave its chunk for this update (asynchronous actors run ahead).
+    /// The actor already gave its chunk for this update (asynchronous actors run ahead); the
+    /// learner's intake holds one such chunk per actor for the next update.
     Surplus,
     /// A version the learner has not published yet: a bug or a stale learner restart.
     FromTheFuture,

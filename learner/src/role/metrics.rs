@@ -72,7 +72,7 @@ impl LearnerMetrics {
             chunks: IntCounterVec::new(
                 Opts::new(
                     "promptpick_rollout_chunks_total",
-                    "Rollout chunks by fate: accepted, too_stale, surplus, from_the_future, malformed.",
+                    "Rollout chunks by fate: accepted, held_over, too_stale, surplus, from_the_future, malformed.",
                 ),
                 &["fate"],
             )?,
