@@ -72,14 +72,17 @@ def main():
     key, width = ("wall_seconds", args.wall) if args.wall is not None else ("env_steps", args.block)
     if not width > 0:
         sys.exit("run_blocks: the block width must be positive")
+    columns = f"{'lifted %':>9} {'support %':>10} {'value loss':>11} {'env steps/s':>12}"
+    if args.wall is not None:
+        title, header = f"block {width:g} s of wall time", f"{'from min':>8} {'to M':>6} {columns}"
+        label = lambda b, rs: f"{b * width / 60:8.0f} {number(rs[-1][0], 'env_steps') / 1e6:6.2f}"
+    else:
+        title, header = f"block {width / 1e6:g} M env steps", f"{'from M':>7} {columns}"
+        label = lambda b, rs: f"{b * width / 1e6:7.2f}"
     for run in args.runs:
         path, rows = rows_of(run)
-        if args.wall is not None:
-            print(f"{path}  (block {width:g} s of wall time)")
-            print(f"{'from min':>8} {'to M':>6} {'lifted %':>9} {'support %':>10} {'value loss':>11} {'env steps/s':>12}")
-        else:
-            print(f"{path}  (block {width / 1e6:g} M env steps)")
-            print(f"{'from M':>7} {'lifted %':>9} {'support %':>10} {'value loss':>11} {'env steps/s':>12}")
+        print(f"{path}  ({title})")
+        print(header)
         blocks = {}
         for r, n in with_new_episodes(rows):
             at = number(r, key)
@@ -87,13 +90,11 @@ def main():
                 blocks.setdefault(int(at // width), []).append((r, n))
         for b in sorted(blocks):
             rs = blocks[b]
-            start = f"{b * width / 60:8.0f} {number(rs[-1][0], 'env_steps') / 1e6:6.2f}" if args.wall is not None else f"{b * width / 1e6:7.2f}"
             print(
-                f"{start} {100 * weighted(rs, 'lifted_rate'):9.1f} "
+                f"{label(b, rs)} {100 * weighted(rs, 'lifted_rate'):9.1f} "
                 f"{100 * weighted(rs, 'end_support_contact'):10.1f} {median(rs, 'value_loss'):11.3f} "
                 f"{median(rs, 'steps_per_second'):12.0f}"
             )
-
 
 if __name__ == "__main__":
     main()
