@@ -17,7 +17,7 @@ use crate::storage::{RolloutStorage, StorageError};
 pub use adam::Adam;
 pub use demo_term::{DemoConfig, DemoTerm};
 pub use ppo::Ppo;
-pub use ppo_config::{LrSchedule, PpoConfig, Precision};
+pub use ppo_config::{LrSchedule, PpoConfig, Precision, cpu_has_native_bf16};
 pub use ppo_loss::{LossTerms, ppo_loss};
 
 #[derive(Debug, Error)]

@@ -12,7 +12,7 @@ use promptpick_common::models::{ActorCritic, SequenceContext, gaussian};
 use super::adam::{Adam, clip_grad_norm, zero_grad};
 use super::demo_term::DemoTerm;
 use super::lr_schedule::adapt_learning_rate;
-use super::ppo_config::{LrSchedule, PpoConfig};
+use super::ppo_config::{LrSchedule, PpoConfig, Precision, cpu_has_native_bf16};
 use super::ppo_loss::{LossInputs, LossTerms, action_bounds_loss, ppo_loss};
 use super::{Algorithm, AlgorithmError, UpdateStats};
 use crate::storage::{MiniBatch, RolloutStorage, Shuffler};
@@ -39,6 +39,12 @@ pub struct MiniBatchLoss {
 impl Ppo {
     pub fn new(mut policy: ActorCritic, config: PpoConfig) -> Result<Self, AlgorithmError> {
         config.validate().map_err(AlgorithmError::Config)?;
+        if config.precision == Precision::Bf16 && policy.device() == tch::Device::Cpu && !cpu_has_native_bf16() {
+            tracing::warn!(
+                "ppo.precision = bf16 on a CPU without native bf16 (no avx512_bf16): libtorch emulates it, \
+                 expect updates many times slower than fp32 (docs/benchmarks.md)"
+            );
+        }
         policy.set_compute_kind(config.precision.kind());
         let optimizer = {
             let params = policy.parameters();

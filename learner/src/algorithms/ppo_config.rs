@@ -23,6 +23,21 @@ impl Precision {
     }
 }
 
+/// Whether this CPU multiplies bf16 in hardware (AVX-512 BF16 dot products; every AMX CPU has
+/// them). Without it libtorch converts bf16 in software: on a 2-core AVX2-only EPYC a bf16 PPO
+/// update of the MLP ran 17× slower than fp32 (docs/benchmarks.md), so a run should hear of it.
+pub fn cpu_has_native_bf16() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512bf16")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        // aarch64 and others: no cheap check here; assume the hardware is meant for it.
+        true
+    }
+}
+
 impl std::str::FromStr for Precision {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {

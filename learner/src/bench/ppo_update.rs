@@ -9,7 +9,7 @@ use tch::{Device, Kind, Tensor};
 
 use promptpick_common::models::{ActorCritic, ModelConfig, RecurrentState};
 
-use crate::algorithms::{AlgorithmError, Ppo, PpoConfig, Precision};
+use crate::algorithms::{AlgorithmError, Ppo, PpoConfig, Precision, cpu_has_native_bf16};
 use crate::storage::MiniBatch;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -79,6 +79,10 @@ pub struct PpoUpdateBench {
     pub samples_per_s: f64,
     pub gflops: f64,
     pub forward_mflop_per_sample: f64,
+    /// Whether the CPU has native bf16 dot products (AVX-512 BF16); without them a CPU bf16 result
+    /// measures libtorch's software conversion, not bf16 arithmetic.
+    #[serde(default)]
+    pub cpu_native_bf16: bool,
 }
 
 fn synthetic_minibatch(ppo: &Ppo, spec: &PpoUpdateBenchSpec, device: Device) -> Result<MiniBatch, AlgorithmError> {
@@ -169,5 +173,6 @@ pub fn run_ppo_update_bench(spec: &PpoUpdateBenchSpec) -> Result<PpoUpdateBench,
         samples_per_s,
         gflops: samples_per_s * 3.0 * forward_flop / 1e9,
         forward_mflop_per_sample: forward_flop / 1e6,
+        cpu_native_bf16: cpu_has_native_bf16(),
     })
 }
