@@ -69,6 +69,7 @@ pub fn learner_config(
         max_env_steps: run.budget.max_env_steps,
         max_wall_seconds: run.budget.max_wall_seconds,
         resume,
+        init_policy: run.init_policy.clone(),
         transport,
         metrics_addr,
         torch_threads: run.cluster.learner_torch_threads,

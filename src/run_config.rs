@@ -52,6 +52,12 @@ pub struct RunConfig {
     pub objects_file: Option<PathBuf>,
     #[serde(default)]
     pub model: ModelConfig,
+    /// A teacher weights file (`policy.safetensors` of an earlier run or a `models/` folder) a
+    /// fresh run starts its network from — actor, critic, σ and both normalisers — to fine-tune it
+    /// on this run's scene; the optimiser, learning rate and iteration count start fresh. `[model]`
+    /// must describe the same architecture. Unset (the default): a freshly initialised network.
+    #[serde(default)]
+    pub init_policy: Option<PathBuf>,
     #[serde(default)]
     pub ppo: PpoConfig,
     #[serde(default)]
@@ -185,6 +191,7 @@ impl Default for RunConfig {
             sim: SimConfig::default(),
             objects_file: None,
             model: ModelConfig::default(),
+            init_policy: None,
             ppo: PpoConfig::default(),
             cluster: ClusterConfig::default(),
             budget: BudgetConfig::default(),
@@ -325,6 +332,10 @@ impl RunConfig {
         );
         self.object_curriculum.validate().map_err(|e| anyhow::anyhow!("object_curriculum: {e}"))?;
         anyhow::ensure!(
+            self.init_policy.is_none() || self.stage == Stage::Teacher,
+            "init_policy starts a teacher (stage = \"teacher\"); a student stage names its teacher in student.teacher"
+        );
+        anyhow::ensure!(
             !self.object_curriculum.enabled || self.stage == Stage::Teacher,
             "object_curriculum is for teacher training (stage = \"teacher\"); the student stage draws its targets uniformly"
         );
@@ -435,6 +446,15 @@ mod tests {
         let teacher = tempfile::NamedTempFile::new().unwrap();
         let sets = [set.to_string(), format!("student.teacher={}", teacher.path().display())];
         format!("{:#}", RunConfig::resolve("smoke-student", &sets).unwrap_err())
+    }
+
+    #[test]
+    fn init_policy_starts_a_teacher_and_is_refused_for_the_student_stage() {
+        let c = RunConfig::resolve("bin", &["init_policy=models/teacher/policy.safetensors".into()]).unwrap();
+        assert_eq!(c.init_policy.as_deref(), Some(Path::new("models/teacher/policy.safetensors")));
+        assert!(RunConfig::resolve("bin", &[]).unwrap().init_policy.is_none(), "off by default");
+        let err = student_stage_error("init_policy=models/teacher/policy.safetensors");
+        assert!(err.contains("init_policy starts a teacher"), "{err}");
     }
 
     #[test]

@@ -97,6 +97,55 @@ fn eval_reports_rates_for_a_trained_policy_file() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
+/// Observations the normaliser of `policy` has seen (it travels with the weights).
+fn normaliser_count(policy: &std::path::Path) -> f64 {
+    let net = promptpick_common::models::ActorCritic::load_file(policy, tch::Device::Cpu).unwrap();
+    net.obs_norm.count.double_value(&[0])
+}
+
+#[test]
+fn a_fresh_run_starts_from_another_runs_weights_and_a_mismatched_file_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = dir.path().join("first");
+    let one_iteration = ["--preset", "smoke", "--set", "budget.max_iterations=1", "--run-dir"];
+    let mut train = spawn_train(&first, &[&one_iteration[..], &[first.to_str().unwrap()]].concat());
+    assert!(wait_with_deadline(&mut train, Duration::from_secs(120), "first run").success());
+    let policy = first.join("policy.safetensors");
+    let seen_by_first = normaliser_count(&policy);
+    assert!(seen_by_first > 0.0);
+
+    let second = dir.path().join("second");
+    let init = format!("init_policy={}", policy.display());
+    let mut train =
+        spawn_train(&second, &[&one_iteration[..], &[second.to_str().unwrap(), "--set", init.as_str()]].concat());
+    assert!(wait_with_deadline(&mut train, Duration::from_secs(120), "second run").success());
+    // One more iteration of the same size on top of the first run's statistics: twice the count
+    // (a freshly initialised network would have the first run's count, not twice it).
+    assert_eq!(normaliser_count(&second.join("policy.safetensors")), 2.0 * seen_by_first);
+    let learner_log = read(&second.join("logs/learner.log"));
+    assert!(learner_log.contains("weights of another run"), "{learner_log}");
+    let resolved = read(&second.join("config.toml"));
+    assert!(resolved.contains("init_policy"), "the resolved config names the start: {resolved}");
+
+    for (name, sets, says) in [
+        ("wider", vec![init, "model.hidden=[48, 32]".to_string()], "hidden"),
+        ("absent", vec![format!("init_policy={}", dir.path().join("absent.safetensors").display())], "cannot open"),
+    ] {
+        let run = dir.path().join(name);
+        let mut args = vec!["--preset".to_string(), "smoke".into(), "--run-dir".into(), run.display().to_string()];
+        for set in sets {
+            args.extend(["--set".to_string(), set]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let mut train = spawn_train(&run, &args);
+        let status = wait_with_deadline(&mut train, Duration::from_secs(60), name);
+        let log = read(&run.join("train.log"));
+        assert!(!status.success(), "{name}: started anyway:\n{log}");
+        assert!(log.contains("init_policy") && log.contains(says), "{name}: {log}");
+        assert!(!run.join("config.toml").exists(), "{name}: a refused start left a run behind");
+    }
+}
+
 #[test]
 fn reach_preset_return_rises() {
     let dir = tempfile::tempdir().unwrap();

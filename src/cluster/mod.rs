@@ -4,6 +4,7 @@
 //! by hand or from `deploy/` scripts, pointed at one router.
 
 mod children;
+mod init_policy;
 pub mod ports;
 
 use std::net::SocketAddr;
@@ -67,6 +68,9 @@ pub fn prepare_run(args: &TrainArgs) -> anyhow::Result<(PathBuf, RunConfig, bool
     config.segmenter.run = config.run_id.clone();
     if config.stage == Stage::Student {
         inherit_teacher_dynamics(&mut config)?;
+    }
+    if let Some(path) = config.init_policy.clone() {
+        config.init_policy = Some(init_policy::checked_init_policy(&config, &path)?);
     }
     let dir = args.run_dir.clone().unwrap_or_else(|| PathBuf::from("runs").join(&config.run_id));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;

@@ -113,6 +113,28 @@ impl ModelConfig {
         mlp(self.action_dim) + mlp(1) + lstm
     }
 
+    /// The fields that make `other` a different network from this one (which tensors exist and
+    /// their shapes, and how the inputs and the value are scaled), by name; empty when a weights
+    /// file saved for `other` can start this network. The `init_*` settings and the exploration
+    /// noise's correlation only shape a fresh network or the sampling, so they may differ.
+    pub fn architecture_differences(&self, other: &ModelConfig) -> Vec<&'static str> {
+        let mut differ = Vec::new();
+        let mut check = |name: &'static str, same: bool| {
+            if !same {
+                differ.push(name);
+            }
+        };
+        check("kind", self.kind == other.kind);
+        check("obs_dim", self.obs_dim == other.obs_dim);
+        check("action_dim", self.action_dim == other.action_dim);
+        check("hidden", self.hidden == other.hidden);
+        check("lstm_hidden", self.kind == NetKind::Mlp || self.lstm_hidden == other.lstm_hidden);
+        check("obs_clip", self.obs_clip == other.obs_clip);
+        check("normalize_obs", self.normalize_obs == other.normalize_obs);
+        check("normalize_value", self.normalize_value == other.normalize_value);
+        differ
+    }
+
     /// Rejects sizes that cannot build a network, naming the offending field.
     pub fn validate(&self) -> Result<(), String> {
         if self.obs_dim <= 0 || self.action_dim <= 0 {

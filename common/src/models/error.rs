@@ -25,4 +25,9 @@ pub enum ModelError {
     Input { what: &'static str, expected: String, found: String },
     #[error("{path}: {source}")]
     Io { path: String, source: std::io::Error },
+    /// `comparison` reads "expected <this network's config>, the file has <the file's>".
+    #[error("{path}: its network differs from this one in {fields}: {comparison}")]
+    ArchitectureMismatch { path: String, fields: String, comparison: String },
+    #[error("{path}: {source}")]
+    InFile { path: String, source: Box<ModelError> },
 }

@@ -112,6 +112,42 @@ fn loading_weights_of_another_shape_is_refused_and_changes_nothing() -> Result<(
 }
 
 #[test]
+fn a_fresh_network_starts_from_another_runs_weights_file_of_the_same_architecture() -> Result<(), ModelError> {
+    let dir = tempfile::tempdir().map_err(|e| ModelError::Io { path: "tempdir".into(), source: e })?;
+    let path = dir.path().join("policy.safetensors");
+    let mut trained = ActorCritic::new(&ModelConfig { init_log_std: -1.0, ..tiny(NetKind::Mlp) }, Device::Cpu, 7)?;
+    trained.obs_norm.update(&Tensor::randn([10, 6], (Kind::Float, Device::Cpu)))?;
+    trained.save_file(&path)?;
+    // Another run's init settings (σ, mean offset) do not stand in the way: the file's values win.
+    let own = ModelConfig { init_action_mean_per_dim: vec![0.0, 0.5, -0.5], ..tiny(NetKind::Mlp) };
+    let mut fresh = ActorCritic::new(&own, Device::Cpu, 8)?;
+    fresh.init_from_file(&path)?;
+    assert_eq!(fresh.config, own, "the network keeps its own config");
+    for ((name, a), (_, b)) in trained.named_tensors().iter().zip(fresh.named_tensors()) {
+        assert_eq!(max_diff(a, b)?, 0.0, "{name} was not taken from the file");
+    }
+
+    let mut wider = ActorCritic::new(&ModelConfig { hidden: vec![16, 9], ..tiny(NetKind::Mlp) }, Device::Cpu, 9)?;
+    let snapshot: Vec<Tensor> = wider.named_tensors().iter().map(|(_, t)| t.detach().copy()).collect();
+    let err = wider.init_from_file(&path).expect_err("another hidden width must be refused");
+    let message = err.to_string();
+    assert!(matches!(err, ModelError::ArchitectureMismatch { .. }), "{err:?}");
+    assert!(message.contains("in hidden:") && message.contains("policy.safetensors"), "{message}");
+    for ((name, now), then) in wider.named_tensors().iter().zip(&snapshot) {
+        assert_eq!(max_diff(now, then)?, 0.0, "{name} was modified by a refused start");
+    }
+    let missing = fresh.init_from_file(&dir.path().join("absent.safetensors")).expect_err("a missing file");
+    assert!(missing.to_string().contains("absent.safetensors"), "{missing}");
+    let truncated = dir.path().join("truncated.safetensors");
+    let bytes = std::fs::read(&path).map_err(|e| ModelError::Io { path: "policy".into(), source: e })?;
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2])
+        .map_err(|e| ModelError::Io { path: "copy".into(), source: e })?;
+    let err = wider.init_from_file(&truncated).expect_err("a truncated file");
+    assert!(matches!(err, ModelError::InFile { .. }) && err.to_string().contains("truncated.safetensors"), "{err}");
+    Ok(())
+}
+
+#[test]
 fn config_rejects_unknown_keys() {
     let parsed: Result<ModelConfig, _> = serde_json::from_str(r#"{"kind":"mlp","hiden":[4]}"#);
     assert!(parsed.is_err());

@@ -52,6 +52,29 @@ impl ActorCritic {
         assign_named(&self.named_tensors(), tensors)
     }
 
+    /// Starts this (fresh) network from a weights file of another run — fine-tuning: every
+    /// parameter, σ and both normalisers are copied; this network keeps its own config. The file's
+    /// network must have the same architecture ([`ModelConfig::architecture_differences`]); on
+    /// any mismatch nothing changes and the error names the file and the differing fields.
+    pub fn init_from_file(&mut self, path: &Path) -> Result<(), ModelError> {
+        let in_file = |e: ModelError| ModelError::InFile { path: path.display().to_string(), source: Box::new(e) };
+        let (tensors, metadata) = decode_tensors(&read_weights_file(path)?, self.device()).map_err(in_file)?;
+        let found = config_from_metadata(&metadata).map_err(in_file)?;
+        let differ = self.config.architecture_differences(&found);
+        if !differ.is_empty() {
+            return Err(ModelError::ArchitectureMismatch {
+                path: path.display().to_string(),
+                fields: differ.join(", "),
+                comparison: format!(
+                    "expected {}, the file has {}",
+                    serde_json::to_string(&self.config).unwrap_or_default(),
+                    metadata.get("model_config").map(String::as_str).unwrap_or_default()
+                ),
+            });
+        }
+        self.assign(&tensors).map_err(in_file)
+    }
+
     /// Writes the weights to `path` (not atomically; checkpoints use the learner's atomic writer).
     pub fn save_file(&self, path: &Path) -> Result<(), ModelError> {
         write_weights_file(path, &self.to_safetensors_bytes()?)

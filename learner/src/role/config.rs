@@ -36,6 +36,10 @@ pub struct LearnerConfig {
     pub max_wall_seconds: f64,
     /// Continue from the newest valid checkpoint in `run_dir/checkpoints`.
     pub resume: bool,
+    /// A fresh run starts its network from this weights file (fine-tuning); unused on resume,
+    /// where the checkpoint holds the weights.
+    #[serde(default)]
+    pub init_policy: Option<PathBuf>,
     pub transport: TransportConfig,
     pub metrics_addr: Option<SocketAddr>,
     pub torch_threads: i32,

@@ -58,7 +58,11 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
             (ppo, found.checkpoint.iteration)
         }
         None => {
-            let policy = ActorCritic::new(&config.model, device, config.seed as i64)?;
+            let mut policy = ActorCritic::new(&config.model, device, config.seed as i64)?;
+            if let Some(path) = &config.init_policy {
+                policy.init_from_file(path).context("init_policy")?;
+                tracing::info!(path = %path.display(), "network starts from the weights of another run (init_policy)");
+            }
             (Ppo::new(policy, ppo_config.clone())?, 0)
         }
     };
