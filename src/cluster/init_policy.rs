@@ -20,15 +20,7 @@ pub fn checked_init_policy(config: &RunConfig, path: &Path) -> anyhow::Result<Pa
     network.init_from_file(&absolute).context("init_policy")?;
     match crate::eval::trained_run_config(&absolute, None) {
         Ok(Some((trained, source))) => {
-            let own = &config.sim;
-            let trained_dynamics = promptpick_actors::sim::SimConfig {
-                scene: own.scene,
-                objects_per_env: own.objects_per_env,
-                split: own.split,
-                object_filter: own.object_filter.clone(),
-                ..trained.sim
-            };
-            if trained_dynamics != *own {
+            if super::dynamics_on_this_scene(trained.sim, &config.sim) != config.sim {
                 tracing::warn!(
                     from = %source.display(),
                     "init_policy was trained under other [sim] settings than this run's (beyond the scene, object \

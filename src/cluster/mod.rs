@@ -112,15 +112,8 @@ fn inherit_teacher_dynamics(config: &mut RunConfig) -> anyhow::Result<()> {
         tracing::warn!(teacher = %teacher.display(), "no run config beside the teacher: it acts under this run's sim settings (student.own_sim_settings)");
         return Ok(());
     };
-    let sim = teacher_run.sim;
     let own = &config.sim;
-    let kept = promptpick_actors::sim::SimConfig {
-        scene: own.scene,
-        objects_per_env: own.objects_per_env,
-        split: own.split,
-        object_filter: own.object_filter.clone(),
-        ..sim
-    };
+    let kept = dynamics_on_this_scene(teacher_run.sim, own);
     if kept.arm_speed != own.arm_speed || kept.ema_alpha != own.ema_alpha || kept.control_hz != own.control_hz {
         tracing::info!(
             from = %source.display(),
@@ -132,6 +125,21 @@ fn inherit_teacher_dynamics(config: &mut RunConfig) -> anyhow::Result<()> {
     }
     config.sim = kept;
     Ok(())
+}
+
+/// The `[sim]` of the run that trained a policy, on this run's scene, object count, split and
+/// object filter: how that policy's actions move the arm and hand, in this run's world.
+fn dynamics_on_this_scene(
+    trained: promptpick_actors::sim::SimConfig,
+    own: &promptpick_actors::sim::SimConfig,
+) -> promptpick_actors::sim::SimConfig {
+    promptpick_actors::sim::SimConfig {
+        scene: own.scene,
+        objects_per_env: own.objects_per_env,
+        split: own.split,
+        object_filter: own.object_filter.clone(),
+        ..trained
+    }
 }
 
 /// Records the scripted grasp's lifted episodes into `<dir>/demos.safetensors` (demo-augmented
