@@ -100,6 +100,21 @@ fn a_killed_learner_resumes_from_its_last_valid_checkpoint_and_a_corrupt_one_is_
     let aside_iterations: Vec<u64> =
         aside.lines().skip(1).filter_map(|l| l.split(',').next()?.parse::<f64>().ok()).map(|i| i as u64).collect();
     assert!(!aside_iterations.is_empty() && aside_iterations.iter().all(|i| *i > resumed_from), "{aside}");
+    // objects.csv was rolled back with it: the blocks after the resumed checkpoint are the resumed
+    // learner's own, covering exactly the episodes it counted (metrics.csv's `episodes` restarts
+    // with each learner process).
+    let objects = read(&run.join("objects.csv"));
+    let blocks: Vec<(u64, f64)> = objects
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[4].parse().unwrap())
+        })
+        .collect();
+    assert!(blocks.iter().all(|(i, _)| i % every == 0), "blocks end at checkpoints:\n{objects}");
+    let after_resume: f64 = blocks.iter().filter(|(i, _)| *i > resumed_from).map(|(_, n)| n).sum();
+    assert_eq!(after_resume, rows.last().unwrap()[5], "episodes after the resume, once each:\n{objects}");
 }
 
 #[test]

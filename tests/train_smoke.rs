@@ -26,6 +26,23 @@ fn smoke_preset_runs_the_whole_loop_and_leaves_a_complete_run_directory() {
     assert!(run.join("checkpoints/ckpt_00000004.safetensors").exists());
     assert!(run.join("plots/return.png").exists() && run.join("plots/success.png").exists());
     assert!(std::fs::read_dir(run.join("tb")).unwrap().count() >= 1);
+    // objects.csv: per-object blocks at the checkpoints (every 2 iterations), covering every
+    // episode metrics.csv counted (no head starts in this preset).
+    let objects = read(&run.join("objects.csv"));
+    let mut lines = objects.lines();
+    assert_eq!(lines.next(), Some("iteration,env_steps,wall_seconds,object,episodes,lifted_rate,goal_rate"));
+    let mut episodes = 0.0;
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f.len(), 7, "{line}");
+        assert!(f[0] == "2" || f[0] == "4", "a block ends at a checkpoint: {line}");
+        assert!(!f[3].is_empty(), "{line}");
+        let rate: f64 = f[5].parse().unwrap();
+        assert!((0.0..=1.0).contains(&rate), "{line}");
+        episodes += f[4].parse::<f64>().unwrap();
+    }
+    assert!(episodes > 0.0, "2 s episodes end within the 32 steps of each env:\n{objects}");
+    assert_eq!(episodes, rows[3][5], "objects.csv counts the episodes of metrics.csv:\n{objects}");
     let learner_log = read(&run.join("logs/learner.log"));
     assert!(learner_log.contains("learner finished"), "{learner_log}");
     for actor in ["actor-0", "actor-1"] {

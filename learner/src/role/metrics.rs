@@ -2,8 +2,11 @@
 
 use prometheus::{Gauge, GaugeVec, Histogram, HistogramOpts, IntCounter, IntCounterVec, IntGauge, Opts, Registry};
 
+use std::collections::BTreeMap;
+
 use super::episode_stats::WindowMeans;
 use crate::algorithms::UpdateStats;
+use crate::logging::ObjectCounts;
 
 #[derive(Clone)]
 pub struct LearnerMetrics {
@@ -14,6 +17,8 @@ pub struct LearnerMetrics {
     pub ppo: GaugeVec,
     pub episode: GaugeVec,
     pub reward_terms: GaugeVec,
+    pub object_lifted_rate: GaugeVec,
+    pub object_episodes: IntCounterVec,
     pub policy_lag: Histogram,
     pub chunks: IntCounterVec,
     pub live_actors: IntGauge,
@@ -62,6 +67,20 @@ impl LearnerMetrics {
                 ),
                 &["term"],
             )?,
+            object_lifted_rate: GaugeVec::new(
+                Opts::new(
+                    "promptpick_object_lifted_rate",
+                    "Lifted rate of each target object over the last block (episodes from the reset between two checkpoints; objects.csv).",
+                ),
+                &["object"],
+            )?,
+            object_episodes: IntCounterVec::new(
+                Opts::new(
+                    "promptpick_object_episodes_total",
+                    "Episodes from the reset per target object, counted when their block ends (this process).",
+                ),
+                &["object"],
+            )?,
             policy_lag: Histogram::with_opts(
                 HistogramOpts::new(
                     "promptpick_policy_lag",
@@ -94,6 +113,8 @@ impl LearnerMetrics {
         registry.register(Box::new(m.ppo.clone()))?;
         registry.register(Box::new(m.episode.clone()))?;
         registry.register(Box::new(m.reward_terms.clone()))?;
+        registry.register(Box::new(m.object_lifted_rate.clone()))?;
+        registry.register(Box::new(m.object_episodes.clone()))?;
         registry.register(Box::new(m.policy_lag.clone()))?;
         registry.register(Box::new(m.chunks.clone()))?;
         registry.register(Box::new(m.live_actors.clone()))?;
@@ -122,6 +143,13 @@ impl LearnerMetrics {
         }
         for (term, v) in &m.terms {
             self.reward_terms.with_label_values(&[term.as_str()]).set(*v);
+        }
+    }
+
+    pub fn record_object_block(&self, block: &BTreeMap<String, ObjectCounts>) {
+        for (object, c) in block {
+            self.object_lifted_rate.with_label_values(&[object.as_str()]).set(c.lifted_rate());
+            self.object_episodes.with_label_values(&[object.as_str()]).inc_by(c.episodes);
         }
     }
 }

@@ -1,9 +1,13 @@
 //! The files a run leaves in its directory besides checkpoints: one metrics.csv row and one
-//! TensorBoard event per iteration, and PNG plots of return and success rates.
+//! TensorBoard event per iteration, objects.csv's per-object rates per checkpoint, and PNG plots
+//! of return and success rates.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::logging::{EventWriter, MetricsCsv, Series, read_metrics_csv, roll_back, write_line_plot};
+use crate::logging::{
+    EventWriter, MetricsCsv, ObjectCounts, ObjectCsv, Series, read_metrics_csv, roll_back, write_line_plot,
+};
 
 /// metrics.csv columns, in order. `term_*` are mean per-episode weighted reward terms.
 pub const COLUMNS: &[&str] = &[
@@ -46,6 +50,7 @@ pub const COLUMNS: &[&str] = &[
 pub struct RunOutputs {
     dir: PathBuf,
     csv: MetricsCsv,
+    objects: ObjectCsv,
     events: EventWriter,
 }
 
@@ -53,15 +58,17 @@ impl RunOutputs {
     pub fn open(run_dir: &Path) -> anyhow::Result<Self> {
         std::fs::create_dir_all(run_dir)?;
         let csv = MetricsCsv::open(&run_dir.join("metrics.csv"), COLUMNS)?;
+        let objects = ObjectCsv::open(&run_dir.join("objects.csv"))?;
         let events = EventWriter::create(&run_dir.join("tb"), "promptpick")?;
-        Ok(Self { dir: run_dir.to_path_buf(), csv, events })
+        Ok(Self { dir: run_dir.to_path_buf(), csv, objects, events })
     }
 
     /// `(env_steps, wall_seconds)` at `iteration`, the checkpoint a run resumes from, so its axes
-    /// continue where that checkpoint left them: metrics.csv is first rolled back to it
-    /// (`roll_back`: rows written after the checkpoint by a learner that was then killed
-    /// describe updates the resumed run does again), then its last row gives the offsets.
+    /// continue where that checkpoint left them: metrics.csv and objects.csv are first rolled back
+    /// to it (`roll_back`: rows written after the checkpoint by a learner that was then killed
+    /// describe updates the resumed run does again), then metrics.csv's last row gives the offsets.
     pub fn resume_offsets(run_dir: &Path, iteration: u64) -> anyhow::Result<(u64, f64)> {
+        roll_back(&run_dir.join("objects.csv"), iteration)?;
         let path = run_dir.join("metrics.csv");
         roll_back(&path, iteration)?;
         let Ok((cols, rows)) = read_metrics_csv(&path) else { return Ok((0, 0.0)) };
@@ -82,6 +89,17 @@ impl RunOutputs {
         self.events.add_scalars(step, &scalars)?;
         self.events.flush()?;
         Ok(())
+    }
+
+    /// Appends a block of per-object rates to objects.csv (`crate::logging::object_rates`).
+    pub fn append_object_block(
+        &mut self,
+        iteration: u64,
+        env_steps: u64,
+        wall_seconds: f64,
+        block: &BTreeMap<String, ObjectCounts>,
+    ) -> anyhow::Result<()> {
+        Ok(self.objects.append_block(iteration, env_steps, wall_seconds, block)?)
     }
 
     /// Writes plots/return.png and plots/success.png from metrics.csv.

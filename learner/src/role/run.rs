@@ -26,6 +26,7 @@ use super::outputs::RunOutputs;
 use crate::algorithms::{Algorithm, Ppo};
 use crate::checkpoint::{latest_valid, save_checkpoint};
 use crate::latest_weights::LatestWeights;
+use crate::logging::ObjectTally;
 
 /// Runs the learner until its budget is spent or `shutdown` turns true.
 pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> anyhow::Result<()> {
@@ -114,6 +115,7 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
     let mut intake =
         Intake::new(Barrier::new(version, config.max_policy_lag, timeout, BTreeSet::new(), Instant::now()));
     let mut window = EpisodeWindow::new(200);
+    let mut objects = ObjectTally::default();
     let started = Instant::now();
     let mut iter_started = Instant::now();
     let mut tick = tokio::time::interval(Duration::from_millis(200));
@@ -138,6 +140,7 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
                 };
                 // Episodes count whatever the chunk's fate: they happened.
                 window.extend(&chunk.episodes);
+                objects.extend(&chunk.episodes);
                 intake.receive(chunk, Instant::now(), &metrics);
             }
             m = members.next() => match m {
@@ -268,12 +271,15 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
             "update"
         );
         if config.checkpoint_every > 0 && iteration.is_multiple_of(config.checkpoint_every) {
+            end_object_block(&mut outputs, &metrics, &mut objects, iteration, env_steps, wall)?;
             checkpoint(&config, &ckpt_dir, iteration, &ppo, &outputs)?;
         }
         intake.advance(version, Instant::now(), &metrics);
     }
     let already_saved = config.checkpoint_every > 0 && iteration.is_multiple_of(config.checkpoint_every);
     if iteration > start_iteration && !already_saved {
+        let wall = wall_offset + started.elapsed().as_secs_f64();
+        end_object_block(&mut outputs, &metrics, &mut objects, iteration, env_steps, wall)?;
         checkpoint(&config, &ckpt_dir, iteration, &ppo, &outputs)?;
     }
     let stop =
@@ -284,6 +290,22 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
     drop((rollouts, latest));
     let _ = session.close().await;
     Ok(())
+}
+
+/// Writes the per-object rates of the episodes since the last checkpoint (objects.csv and
+/// /metrics) just before the checkpoint of `iteration`, so a resume from it rolls objects.csv back
+/// to the same point as metrics.csv.
+fn end_object_block(
+    outputs: &mut RunOutputs,
+    metrics: &LearnerMetrics,
+    objects: &mut ObjectTally,
+    iteration: u64,
+    env_steps: u64,
+    wall_seconds: f64,
+) -> anyhow::Result<()> {
+    let block = objects.take();
+    metrics.record_object_block(&block);
+    outputs.append_object_block(iteration, env_steps, wall_seconds, &block)
 }
 
 fn checkpoint(
