@@ -70,7 +70,7 @@ impl LearnerMetrics {
             object_lifted_rate: GaugeVec::new(
                 Opts::new(
                     "promptpick_object_lifted_rate",
-                    "Lifted rate of each target object over the last block (episodes from the reset between two checkpoints; objects.csv).",
+                    "Lifted rate of each target object over the last block with episodes of it (episodes from the reset between two checkpoints; objects.csv).",
                 ),
                 &["object"],
             )?,
