@@ -45,6 +45,10 @@ fn smoke_preset_runs_the_whole_loop_and_leaves_a_complete_run_directory() {
     assert_eq!(episodes, rows[3][5], "objects.csv counts the episodes of metrics.csv:\n{objects}");
     let learner_log = read(&run.join("logs/learner.log"));
     assert!(learner_log.contains("learner finished"), "{learner_log}");
+    // The summary names the learner's last iteration, even when its exit overtakes its last status.
+    let train_log = read(&run.join("train.log"));
+    let summary = train_log.lines().find(|l| l.contains("run finished")).unwrap_or_default();
+    assert!(summary.contains("iterations=4 "), "{train_log}");
     for actor in ["actor-0", "actor-1"] {
         let log = read(&run.join(format!("logs/{actor}.log")));
         assert!(log.contains("stop requested by the learner"), "{actor} did not stop cleanly:\n{log}");

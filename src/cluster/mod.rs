@@ -295,6 +295,14 @@ pub async fn train(args: TrainArgs, mut shutdown: watch::Receiver<bool>) -> anyh
             }
         }
     };
+    // The learner's last status can be waiting in the subscriber when its exit wins the select:
+    // take it, so the run's summary names the last iteration the learner wrote.
+    while let Ok(Some(sample)) = status.try_recv() {
+        if let Ok(p) = protocol::decode::<LearnerProgress>(&sample.payload().to_bytes()) {
+            show_progress(bar.as_ref(), &p);
+            last_progress = Some(p);
+        }
+    }
     if let Some(bar) = &bar {
         bar.finish();
     }

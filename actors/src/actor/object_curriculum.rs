@@ -48,11 +48,23 @@ pub struct ObjectCurriculumConfig {
     /// Step of an object's running lifted rate per finished episode that targeted it (1/step ≈
     /// the episodes it remembers).
     pub rate_step: f64,
+    /// First learner iteration whose rollouts draw by the weighting; before it targets are drawn
+    /// uniformly while the rates are already kept, so the switch starts from current rates.
+    /// Why: from the first iteration `failures` takes episodes from the few objects being learned
+    /// (`t1-curr-s23`); switched on once a grasp exists it moves episodes to the objects that
+    /// grasp does not reach yet (`t1-seed3-curr-s36`, docs/runs/README.md).
+    pub start_iteration: u64,
 }
 
 impl Default for ObjectCurriculumConfig {
     fn default() -> Self {
-        Self { enabled: false, weighting: CurriculumWeighting::Frontier, floor: 0.1, rate_step: 0.05 }
+        Self {
+            enabled: false,
+            weighting: CurriculumWeighting::Frontier,
+            floor: 0.1,
+            rate_step: 0.05,
+            start_iteration: 0,
+        }
     }
 }
 
@@ -92,8 +104,13 @@ impl ObjectCurriculum {
         }
     }
 
-    /// Draw weight per pool object: the weighting's plus the floor, all positive.
-    pub fn weights(&self) -> Vec<f64> {
+    /// Draw weight per pool object for rollouts of `policy_version` (the learner iteration that
+    /// trains on them): the weighting's plus the floor, all positive; equal weights before
+    /// `start_iteration`.
+    pub fn weights(&self, policy_version: u64) -> Vec<f64> {
+        if policy_version < self.config.start_iteration {
+            return vec![1.0; self.lifted_rate.len()];
+        }
         self.lifted_rate.iter().map(|p| self.config.weighting.weight(*p) + self.config.floor).collect()
     }
 
@@ -123,7 +140,8 @@ mod tests {
     }
 
     fn curriculum(weighting: CurriculumWeighting) -> ObjectCurriculum {
-        let config = ObjectCurriculumConfig { enabled: true, weighting, floor: 0.25, rate_step: 0.5 };
+        let config =
+            ObjectCurriculumConfig { enabled: true, weighting, floor: 0.25, rate_step: 0.5, start_iteration: 0 };
         ObjectCurriculum::new(config, vec!["box".into(), "can".into(), "ball".into()])
     }
 
@@ -141,21 +159,29 @@ mod tests {
 
     #[test]
     fn untried_objects_are_drawn_uniformly() {
-        assert_eq!(curriculum(CurriculumWeighting::Failures).weights(), vec![1.25, 1.25, 1.25]);
-        assert_eq!(curriculum(CurriculumWeighting::Frontier).weights(), vec![0.25, 0.25, 0.25]);
+        assert_eq!(curriculum(CurriculumWeighting::Failures).weights(0), vec![1.25, 1.25, 1.25]);
+        assert_eq!(curriculum(CurriculumWeighting::Frontier).weights(0), vec![0.25, 0.25, 0.25]);
     }
 
     #[test]
     fn failures_weighting_favours_the_objects_lifted_least() {
-        let w = after_some_episodes(CurriculumWeighting::Failures).weights();
+        let w = after_some_episodes(CurriculumWeighting::Failures).weights(0);
         assert_eq!(w, vec![1.25, 1.0, 0.5]);
     }
 
     #[test]
     fn frontier_weighting_favours_objects_lifted_half_the_time_and_keeps_the_floor() {
-        let w = after_some_episodes(CurriculumWeighting::Frontier).weights();
+        let w = after_some_episodes(CurriculumWeighting::Frontier).weights(0);
         // p(1 − p) is 0 for the box, 0.1875 for both the can (p = ¼) and the ball (p = ¾).
         assert_eq!(w, vec![0.25, 0.4375, 0.4375]);
+    }
+
+    #[test]
+    fn draws_stay_uniform_before_the_start_iteration_while_rates_are_kept() {
+        let mut c = after_some_episodes(CurriculumWeighting::Failures);
+        c.config.start_iteration = 100;
+        assert_eq!(c.weights(99), vec![1.0, 1.0, 1.0]);
+        assert_eq!(c.weights(100), vec![1.25, 1.0, 0.5]);
     }
 
     #[test]
