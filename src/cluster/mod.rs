@@ -244,11 +244,7 @@ pub async fn train(args: TrainArgs, mut shutdown: watch::Receiver<bool>) -> anyh
             }
             sample = status.recv_async() => {
                 let Ok(sample) = sample else { continue };
-                if let Ok(p) = protocol::decode::<LearnerProgress>(&sample.payload().to_bytes()) {
-                    show_progress(bar.as_ref(), &p);
-                    supervisor.iteration.set(p.iteration as i64);
-                    last_progress = Some(p);
-                }
+                note_status(&sample, bar.as_ref(), &supervisor.iteration, &mut last_progress);
             }
             _ = poll.tick() => {
                 for (i, slot) in actor_children.iter_mut().enumerate() {
@@ -298,10 +294,7 @@ pub async fn train(args: TrainArgs, mut shutdown: watch::Receiver<bool>) -> anyh
     // The learner's last status can be waiting in the subscriber when its exit wins the select:
     // take it, so the run's summary names the last iteration the learner wrote.
     while let Ok(Some(sample)) = status.try_recv() {
-        if let Ok(p) = protocol::decode::<LearnerProgress>(&sample.payload().to_bytes()) {
-            show_progress(bar.as_ref(), &p);
-            last_progress = Some(p);
-        }
+        note_status(&sample, bar.as_ref(), &supervisor.iteration, &mut last_progress);
     }
     if let Some(bar) = &bar {
         bar.finish();
@@ -380,6 +373,21 @@ fn progress_bar(iterations: u64) -> indicatif::ProgressBar {
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
     bar.set_style(style);
     bar
+}
+
+/// One learner status sample: the progress bar, the supervisor's iteration gauge and the run's
+/// last progress follow it (a malformed sample is skipped).
+fn note_status(
+    sample: &zenoh::sample::Sample,
+    bar: Option<&indicatif::ProgressBar>,
+    iteration: &prometheus::IntGauge,
+    last_progress: &mut Option<LearnerProgress>,
+) {
+    if let Ok(p) = protocol::decode::<LearnerProgress>(&sample.payload().to_bytes()) {
+        show_progress(bar, &p);
+        iteration.set(p.iteration as i64);
+        *last_progress = Some(p);
+    }
 }
 
 fn show_progress(bar: Option<&indicatif::ProgressBar>, p: &LearnerProgress) {
