@@ -11,7 +11,9 @@ cargo build --release --locked --bin promptpick
 bin=target/release/promptpick
 out="benches/results/$(date -u +%Y%m%d-%H%M%S)"
 mkdir -p "$out"
-{ uname -a; lscpu | grep -E 'Model name|^CPU\(s\)'; uptime; } > "$out/machine.txt"
+# The CPU family and its bf16/AMX flags decide the bf16 rows (docs/benchmarks.md: emulated without avx512_bf16).
+{ uname -a; lscpu | grep -E 'Model name|^CPU\(s\)|CPU family|^Model:'
+  echo "bf16 flags: $(grep -m1 flags /proc/cpuinfo | tr ' ' '\n' | grep -E 'avx512_bf16|amx' | tr '\n' ' ')"; uptime; } > "$out/machine.txt"
 run() { local name=$1; shift; echo "== $name: $*" >&2; "$@" 2>"$out/$name.log" | tail -n 1 > "$out/$name.json"; cat "$out/$name.json"; }
 
 # Simulation shard, one core (taskset pins it), teacher observations.
@@ -19,11 +21,14 @@ run sim_tabletop5_60hz taskset -c 0 $bin sim bench --scene tabletop --objects 5 
 run sim_tabletop1_60hz taskset -c 0 $bin sim bench --scene tabletop --objects 1 --envs 16 --seconds "$secs" --obs teacher --json
 run sim_tabletop5_student taskset -c 0 $bin sim bench --scene tabletop --objects 5 --envs 16 --seconds "$secs" --obs student --json
 # PPO update: ours and the PyTorch peer, same net, batch, precision and threads.
-for p in fp32 bf16; do
-  run ppo_mlp_${p} $bin bench ppo-update --net mlp --batch 4096 --precision $p --seconds "$secs" --threads 2 --json
-  echo "== torch_mlp_${p}" >&2
-  .venv/bin/python benches/ppo_update_torch.py --net mlp --batch 4096 --precision $p --seconds "$secs" --threads 2 \
-    2>"$out/torch_mlp_${p}.log" | tail -n 1 > "$out/torch_mlp_${p}.json"; cat "$out/torch_mlp_${p}.json"
+# LSTM: 4096 samples as 128 sequences of 32 steps on both sides (their default --seq-len).
+for net in mlp lstm; do
+  for p in fp32 bf16; do
+    run ppo_${net}_${p} $bin bench ppo-update --net $net --batch 4096 --precision $p --seconds "$secs" --threads 2 --json
+    echo "== torch_${net}_${p}" >&2
+    .venv/bin/python benches/ppo_update_torch.py --net $net --batch 4096 --precision $p --seconds "$secs" --threads 2 \
+      2>"$out/torch_${net}_${p}.log" | tail -n 1 > "$out/torch_${net}_${p}.json"; cat "$out/torch_${net}_${p}.json"
+  done
 done
 # End to end: tabletop-1 on the mini-cluster for 2 minutes; steps/s from metrics.csv.
 rm -rf "$out/train"
