@@ -15,7 +15,7 @@ mkdir -p "$out"
 { uname -a; lscpu | grep -E 'Model name|^CPU\(s\)|CPU family|^Model:'
   echo "bf16 flags: $(grep -m1 flags /proc/cpuinfo | tr ' ' '\n' | grep -E 'avx512_bf16|amx' | tr '\n' ' ')"; uptime
   # A VM's stolen time (the `st` column) makes every figure below meaningless when it is high.
-  vmstat 1 3; } > "$out/machine.txt"
+  vmstat 1 3 || echo "vmstat: not installed (Debian procps)"; } > "$out/machine.txt"
 run() { local name=$1; shift; echo "== $name: $*" >&2; "$@" 2>"$out/$name.log" | tail -n 1 > "$out/$name.json"; cat "$out/$name.json"; }
 
 # Simulation shard, one core (taskset pins it), teacher observations.
@@ -37,5 +37,5 @@ rm -rf "$out/train"
 $bin train --preset tabletop-1 --run-dir "$out/train" --no-progress --set budget.max_wall_seconds=120 2>"$out/train.log" >/dev/null
 awk -F, 'NR > 1 { last = $3; wall = $4 } END { printf "{\"env_steps\": %d, \"wall_seconds\": %.1f, \"env_steps_per_s\": %.1f}\n", last, wall, last / wall }' \
   "$out/train/metrics.csv" | tee "$out/train_end_to_end.json"
-vmstat 1 3 > "$out/vmstat_end.txt"
+{ vmstat 1 3 || echo "vmstat: not installed"; } > "$out/vmstat_end.txt"
 echo "results in $out" >&2
