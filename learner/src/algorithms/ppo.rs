@@ -39,13 +39,7 @@ pub struct MiniBatchLoss {
 impl Ppo {
     pub fn new(mut policy: ActorCritic, config: PpoConfig) -> Result<Self, AlgorithmError> {
         config.validate().map_err(AlgorithmError::Config)?;
-        if config.precision == Precision::Bf16 && policy.device() == tch::Device::Cpu && !cpu_has_native_bf16() {
-            tracing::warn!(
-                "ppo.precision = bf16 on a CPU without native bf16 (no avx512_bf16): libtorch emulates it, \
-                 expect updates many times slower than fp32 (docs/benchmarks.md)"
-            );
-        }
-        policy.set_compute_kind(config.precision.kind());
+        apply_precision(&mut policy, config.precision);
         let optimizer = {
             let params = policy.parameters();
             let refs: Vec<&Tensor> = params.iter().map(|(_, t)| *t).collect();
@@ -59,6 +53,16 @@ impl Ppo {
             optimizer,
             demo: None,
         })
+    }
+
+    /// Replaces the settings of a built update (a resumed run re-tuned from its `config.toml`),
+    /// with everything derived from them: the precision of the matrix products too, which the
+    /// network holds. The optimiser's moments and the adaptive learning rate are state and stay.
+    pub fn reconfigure(&mut self, config: PpoConfig) -> Result<(), AlgorithmError> {
+        config.validate().map_err(AlgorithmError::Config)?;
+        apply_precision(&mut self.policy, config.precision);
+        self.config = config;
+        Ok(())
     }
 
     /// The differentiable loss of one minibatch (advantage and value-target normalisation included).
@@ -218,10 +222,38 @@ impl Algorithm for Ppo {
     }
 }
 
+/// Sets the network's matrix-product precision, warning where bf16 would be emulated.
+fn apply_precision(policy: &mut ActorCritic, precision: Precision) {
+    if precision == Precision::Bf16 && policy.device() == tch::Device::Cpu && !cpu_has_native_bf16() {
+        tracing::warn!(
+            "ppo.precision = bf16 on a CPU without native bf16 (no avx512_bf16): libtorch emulates it, \
+             expect updates many times slower than fp32 (docs/benchmarks.md)"
+        );
+    }
+    policy.set_compute_kind(precision.kind());
+}
+
 #[cfg(test)]
 mod tests {
-    use super::is_value_parameter;
+    use super::{Ppo, PpoConfig, Precision, is_value_parameter};
     use promptpick_common::models::{ActorCritic, ModelConfig, NetKind};
+
+    #[test]
+    fn reconfiguring_the_precision_reaches_the_network() {
+        let config = ModelConfig { hidden: vec![8], ..ModelConfig::default() };
+        let policy = ActorCritic::new(&config, tch::Device::Cpu, 0).expect("small actor-critic");
+        let mut ppo = Ppo::new(policy, PpoConfig::default()).expect("default PPO");
+        assert_eq!(ppo.policy.compute_kind, tch::Kind::Float);
+        let bf16 = PpoConfig { precision: Precision::Bf16, ..PpoConfig::default() };
+        ppo.reconfigure(bf16.clone()).expect("valid settings");
+        assert_eq!(ppo.policy.compute_kind, tch::Kind::BFloat16, "a resumed run's ppo.precision must apply");
+        assert_eq!(ppo.config, bf16);
+        ppo.reconfigure(PpoConfig::default()).expect("valid settings");
+        assert_eq!(ppo.policy.compute_kind, tch::Kind::Float);
+        let bad = PpoConfig { num_epochs: 0, ..PpoConfig::default() };
+        assert!(ppo.reconfigure(bad).is_err(), "invalid settings are refused");
+        assert_eq!(ppo.config, PpoConfig::default(), "a refused config leaves the old one");
+    }
 
     #[test]
     fn value_parameters_are_the_critic_and_its_memory_and_nothing_of_the_policy() {

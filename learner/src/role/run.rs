@@ -54,7 +54,7 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
                     now = ?ppo_config,
                     "the [ppo] settings differ from the checkpoint's: the run config's apply from here on"
                 );
-                ppo.config = ppo_config.clone();
+                ppo.reconfigure(ppo_config.clone())?;
             }
             (ppo, found.checkpoint.iteration)
         }
