@@ -125,7 +125,7 @@ pub fn collect_chunk(
             for f in &buf.out.finished {
                 c.episode_ended(f);
             }
-            shard.set_target_weights(Some(c.weights(policy.version))).context("object curriculum weights")?;
+            shard.set_target_weights(c.weights(policy.version)).context("object curriculum weights")?;
         }
         episodes.extend(buf.out.finished.iter().map(episode_to_wire));
     }

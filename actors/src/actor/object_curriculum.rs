@@ -105,13 +105,17 @@ impl ObjectCurriculum {
     }
 
     /// Draw weight per pool object for rollouts of `policy_version` (the learner iteration that
-    /// trains on them): the weighting's plus the floor, all positive; equal weights before
-    /// `start_iteration`.
-    pub fn weights(&self, policy_version: u64) -> Vec<f64> {
+    /// trains on them): the weighting's plus the floor, all positive; `None` (the shard's uniform
+    /// draw) before `start_iteration`.
+    /// Why `None` and not equal weights: a weighted draw consumes the shard's random numbers
+    /// differently from the uniform one, so equal weights made a run diverge from the same seed's
+    /// uniform run at its first reset; with `None` the two are identical up to the switch, and a
+    /// difference after it is the curriculum's.
+    pub fn weights(&self, policy_version: u64) -> Option<Vec<f64>> {
         if policy_version < self.config.start_iteration {
-            return vec![1.0; self.lifted_rate.len()];
+            return None;
         }
-        self.lifted_rate.iter().map(|p| self.config.weighting.weight(*p) + self.config.floor).collect()
+        Some(self.lifted_rate.iter().map(|p| self.config.weighting.weight(*p) + self.config.floor).collect())
     }
 
     /// (object name, running lifted rate), in pool order.
@@ -159,29 +163,29 @@ mod tests {
 
     #[test]
     fn untried_objects_are_drawn_uniformly() {
-        assert_eq!(curriculum(CurriculumWeighting::Failures).weights(0), vec![1.25, 1.25, 1.25]);
-        assert_eq!(curriculum(CurriculumWeighting::Frontier).weights(0), vec![0.25, 0.25, 0.25]);
+        assert_eq!(curriculum(CurriculumWeighting::Failures).weights(0), Some(vec![1.25, 1.25, 1.25]));
+        assert_eq!(curriculum(CurriculumWeighting::Frontier).weights(0), Some(vec![0.25, 0.25, 0.25]));
     }
 
     #[test]
     fn failures_weighting_favours_the_objects_lifted_least() {
         let w = after_some_episodes(CurriculumWeighting::Failures).weights(0);
-        assert_eq!(w, vec![1.25, 1.0, 0.5]);
+        assert_eq!(w, Some(vec![1.25, 1.0, 0.5]));
     }
 
     #[test]
     fn frontier_weighting_favours_objects_lifted_half_the_time_and_keeps_the_floor() {
         let w = after_some_episodes(CurriculumWeighting::Frontier).weights(0);
         // p(1 − p) is 0 for the box, 0.1875 for both the can (p = ¼) and the ball (p = ¾).
-        assert_eq!(w, vec![0.25, 0.4375, 0.4375]);
+        assert_eq!(w, Some(vec![0.25, 0.4375, 0.4375]));
     }
 
     #[test]
     fn draws_stay_uniform_before_the_start_iteration_while_rates_are_kept() {
         let mut c = after_some_episodes(CurriculumWeighting::Failures);
         c.config.start_iteration = 100;
-        assert_eq!(c.weights(99), vec![1.0, 1.0, 1.0]);
-        assert_eq!(c.weights(100), vec![1.25, 1.0, 0.5]);
+        assert_eq!(c.weights(99), None);
+        assert_eq!(c.weights(100), Some(vec![1.25, 1.0, 0.5]));
     }
 
     #[test]
