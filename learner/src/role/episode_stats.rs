@@ -17,6 +17,8 @@ pub struct EpisodeWindow {
     starts: VecDeque<Option<bool>>,
     /// Every finished episode, of either kind.
     pub total: u64,
+    /// Episodes of chunks received since the last `settle`: (actor id, chunk_seq, episodes).
+    arrived: Vec<(String, u64, Vec<EpisodeSummary>)>,
 }
 
 /// Means over the window; `None` fields mean "no episode yet".
@@ -39,7 +41,33 @@ pub struct WindowMeans {
 
 impl EpisodeWindow {
     pub fn new(capacity: usize) -> Self {
-        Self { capacity: capacity.max(1), recent: VecDeque::new(), starts: VecDeque::new(), total: 0 }
+        Self {
+            capacity: capacity.max(1),
+            recent: VecDeque::new(),
+            starts: VecDeque::new(),
+            total: 0,
+            arrived: Vec::new(),
+        }
+    }
+
+    /// Holds a received chunk's episodes until the next `settle`.
+    pub fn arrive(&mut self, actor_id: &str, chunk_seq: u64, episodes: &[EpisodeSummary]) {
+        if !episodes.is_empty() {
+            self.arrived.push((actor_id.to_string(), chunk_seq, episodes.to_vec()));
+        }
+    }
+
+    /// Adds the held episodes in (actor id, chunk_seq) order.
+    /// Why not in arrival order: which actor's chunk reaches the learner first varies from run to
+    /// run, and the window's newest `capacity` episodes with it, so two runs of one seed that
+    /// trained identically wrote different means to metrics.csv. Settled once per iteration, a
+    /// synchronous run's means depend on the seed alone.
+    pub fn settle(&mut self) {
+        let mut arrived = std::mem::take(&mut self.arrived);
+        arrived.sort_by(|a, b| (&a.0, a.1).cmp(&(&b.0, b.1)));
+        for (_, _, episodes) in &arrived {
+            self.extend(episodes);
+        }
     }
 
     pub fn extend(&mut self, episodes: &[EpisodeSummary]) {
@@ -139,6 +167,31 @@ mod tests {
         assert_eq!(w.total, 3);
         assert_eq!(m.head_start_share, 0.0);
         assert!(m.head_start_lifted_rate.is_nan());
+    }
+
+    #[test]
+    fn settled_episodes_enter_in_actor_and_chunk_order_whatever_their_arrival() {
+        let arrivals = [("actor-1", 4, ep(1.0, false)), ("actor-0", 5, ep(3.0, true)), ("actor-0", 4, ep(5.0, true))];
+        let mut forward = EpisodeWindow::new(2);
+        let mut backward = EpisodeWindow::new(2);
+        for (actor, seq, e) in &arrivals {
+            forward.arrive(actor, *seq, std::slice::from_ref(e));
+        }
+        for (actor, seq, e) in arrivals.iter().rev() {
+            backward.arrive(actor, *seq, std::slice::from_ref(e));
+        }
+        assert_eq!(forward.total, 0, "held until settled");
+        forward.settle();
+        backward.settle();
+        // Order actor-0/4 (5.0), actor-0/5 (3.0), actor-1/4 (1.0): the window of 2 keeps 3.0 and 1.0.
+        for w in [&forward, &backward] {
+            let m = w.means();
+            assert_eq!(w.total, 3);
+            assert_eq!(m.mean_return, 2.0);
+            assert_eq!(m.lifted_rate, 0.5);
+        }
+        forward.settle();
+        assert_eq!(forward.total, 3, "settling twice adds nothing");
     }
 
     #[test]

@@ -139,7 +139,7 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
                     }
                 };
                 // Episodes count whatever the chunk's fate: they happened.
-                window.extend(&chunk.episodes);
+                window.arrive(&chunk.actor_id, chunk.chunk_seq, &chunk.episodes);
                 objects.extend(&chunk.episodes);
                 intake.receive(chunk, Instant::now(), &metrics);
             }
@@ -197,6 +197,7 @@ pub async fn run(config: LearnerConfig, mut shutdown: watch::Receiver<bool>) -> 
         iter_started = Instant::now();
         let sps = samples as f64 / iter_seconds.max(1e-9);
         metrics.steps_per_second.set(sps);
+        window.settle();
         let means = window.means();
         metrics.record_episodes(&means);
         let term = |k: &str| means.terms.get(k).copied().unwrap_or(f64::NAN);
