@@ -11,40 +11,28 @@ evaluation's per-object table) and how many objects were lifted in at least half
 episodes. Standard library only.
 """
 import argparse
-import csv
 import math
-import os
 import signal
 import sys
 
-
-def rows_of(path):
-    if os.path.isdir(path):
-        path = os.path.join(path, "objects.csv")
-    try:
-        with open(path, newline="") as f:
-            return list(csv.DictReader(f))
-    except OSError as e:
-        sys.exit(f"object_blocks: cannot read {path}: {e}")
+from block_table import STEPS, WALL, add_block_scale, block_scale, read_rows
 
 
 def main():
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `| head` ends the output quietly
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    scale = parser.add_mutually_exclusive_group()
-    scale.add_argument("--wall", type=float, default=1800.0, help="wall seconds per block")
-    scale.add_argument("--block", type=float, help="env steps per block (instead of wall time)")
+    add_block_scale(parser, default=(WALL, 1800.0))
     parser.add_argument("--goal", action="store_true", help="goal rate instead of lifted rate")
     parser.add_argument("run")
     args = parser.parse_args()
-    key, width = ("env_steps", args.block) if args.block is not None else ("wall_seconds", args.wall)
-    if not width > 0:
-        sys.exit("object_blocks: the block width must be positive")
+    key, width = block_scale(args, "object_blocks")
+    by_steps = key == STEPS
     rate = "goal_rate" if args.goal else "lifted_rate"
 
     # (object, block) -> [episodes, successes]
     cells = {}
-    for n, r in enumerate(rows_of(args.run), start=2):
+    _, rows = read_rows(args.run, "objects.csv", "object_blocks")
+    for n, r in enumerate(rows, start=2):
         try:
             position, episodes, value = float(r[key]), int(r["episodes"]), float(r[rate])
             obj = r["object"]
@@ -66,9 +54,9 @@ def main():
 
     last = blocks[-1]
     objects.sort(key=lambda o: (-(pct(o, last) if math.isfinite(pct(o, last)) else -1.0), o))
-    label = (lambda b: f"{b * width / 60:5.0f}'") if args.block is None else (lambda b: f"{b * width / 1e6:5.1f}M")
+    label = (lambda b: f"{b * width / 60:5.0f}'") if not by_steps else (lambda b: f"{b * width / 1e6:5.1f}M")
     name_width = max(len("mean over objects"), *(len(o) for o in objects))
-    print(f"{rate} % per block of {width:g} {'s of wall time' if args.block is None else 'env steps'} (block start)")
+    print(f"{rate} % per block of {width:g} {'s of wall time' if not by_steps else 'env steps'} (block start)")
     print(f"{'object':<{name_width}} " + " ".join(label(b) for b in blocks))
     for o in objects:
         print(f"{o:<{name_width}} " + " ".join("     ." if not math.isfinite(v) else f"{v:6.0f}" for v in (pct(o, b) for b in blocks)))

@@ -11,19 +11,11 @@ learner's start, so a drop marks a resume and the row's own count is taken as ne
 without new episodes or without a rate are skipped. Standard library only.
 """
 import argparse
-import csv
 import math
-import os
 import signal
 import statistics
-import sys
 
-
-def rows_of(path):
-    if os.path.isdir(path):
-        path = os.path.join(path, "metrics.csv")
-    with open(path, newline="") as f:
-        return path, list(csv.DictReader(f))
+from block_table import STEPS, WALL, add_block_scale, block_scale, read_rows
 
 
 def number(row, key):
@@ -64,23 +56,19 @@ def median(rows, key):
 def main():
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `| head` ends the output quietly
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    scale = parser.add_mutually_exclusive_group()
-    scale.add_argument("--block", type=float, default=5e5, help="env steps per block")
-    scale.add_argument("--wall", type=float, help="wall seconds per block (instead of env steps)")
+    add_block_scale(parser, default=(STEPS, 5e5))
     parser.add_argument("runs", nargs="+")
     args = parser.parse_args()
-    key, width = ("wall_seconds", args.wall) if args.wall is not None else ("env_steps", args.block)
-    if not width > 0:
-        sys.exit("run_blocks: the block width must be positive")
+    key, width = block_scale(args, "run_blocks")
     columns = f"{'lifted %':>9} {'support %':>10} {'value loss':>11} {'env steps/s':>12}"
-    if args.wall is not None:
+    if key == WALL:
         title, header = f"block {width:g} s of wall time", f"{'from min':>8} {'to M':>6} {columns}"
         label = lambda b, rs: f"{b * width / 60:8.0f} {number(rs[-1][0], 'env_steps') / 1e6:6.2f}"
     else:
         title, header = f"block {width / 1e6:g} M env steps", f"{'from M':>7} {columns}"
         label = lambda b, rs: f"{b * width / 1e6:7.2f}"
     for run in args.runs:
-        path, rows = rows_of(run)
+        path, rows = read_rows(run, "metrics.csv", "run_blocks")
         print(f"{path}  ({title})")
         print(header)
         blocks = {}
